@@ -1,0 +1,5 @@
+import sys
+
+from lhgs.cli import main
+
+sys.exit(main())

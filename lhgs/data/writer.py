@@ -1,0 +1,92 @@
+"""Writes a capture folder in the format ``Capture.load`` reads (shared/CAPTURE_FORMAT.md).
+
+Output is deterministic: the same inputs give byte-identical files (PNG through OpenCV
+with fixed compression, ``.npy`` through numpy, JSON with a fixed key order).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+
+from lhgs.data.capture import TRANSFORMS, Exposure, Intrinsics
+
+# Sub-folder and per-frame key of each optional map.
+MAP_FOLDERS = {
+    "depth_file_path": "depth",
+    "normal_file_path": "normal",
+    "prior_depth_file_path": "priors/depth",
+    "prior_normal_file_path": "priors/normal",
+}
+
+
+@dataclass
+class FrameRecord:
+    """One frame to write. Arrays: image [H, W, 3] uint8 sRGB; maps float32 [H, W] or [H, W, 3]."""
+
+    image: np.ndarray
+    c2w_gl: np.ndarray  # [4, 4] device pose, OpenGL camera-to-world
+    split: str | None = None
+    gt_c2w_gl: np.ndarray | None = None
+    maps: dict[str, np.ndarray] = field(default_factory=dict)  # MAP_FOLDERS key -> array
+    exposure: Exposure | None = None
+    timestamp: float | None = None
+
+
+def write_capture(root: str | Path, intrinsics: Intrinsics, frames: list[FrameRecord], scene_info: dict[str, Any] | None = None) -> Path:
+    """Write ``frames`` under ``root``; returns the path of transforms.json.
+
+    transforms.json is written last, through a temporary file, so an interrupted write
+    never leaves a capture that looks complete.
+    """
+    root = Path(root)
+    (root / "images").mkdir(parents=True, exist_ok=True)
+    entries = []
+    for i, rec in enumerate(frames):
+        name = f"{i:04d}"
+        if rec.image.dtype != np.uint8 or rec.image.shape != (intrinsics.height, intrinsics.width, 3):
+            raise ValueError(f"frame {i}: image must be uint8 [{intrinsics.height}, {intrinsics.width}, 3], got {rec.image.dtype} {rec.image.shape}")
+        cv2.imwrite(str(root / "images" / f"{name}.png"), rec.image[..., ::-1], [cv2.IMWRITE_PNG_COMPRESSION, 6])
+        entry: dict[str, Any] = {"file_path": f"images/{name}.png", "transform_matrix": _rows(rec.c2w_gl)}
+        if rec.gt_c2w_gl is not None:
+            entry["gt_transform_matrix"] = _rows(rec.gt_c2w_gl)
+        if rec.split is not None:
+            entry["split"] = rec.split
+        for key, arr in rec.maps.items():
+            folder = MAP_FOLDERS[key]
+            (root / folder).mkdir(parents=True, exist_ok=True)
+            np.save(root / folder / f"{name}.npy", np.ascontiguousarray(arr, dtype=np.float32))
+            entry[key] = f"{folder}/{name}.npy"
+        if rec.exposure is not None:
+            entry["exposure"] = {"gain": [float(g) for g in rec.exposure.gain], "bias": [float(b) for b in rec.exposure.bias]}
+        if rec.timestamp is not None:
+            entry["timestamp"] = float(rec.timestamp)
+        entries.append(entry)
+    meta: dict[str, Any] = {
+        "w": intrinsics.width,
+        "h": intrinsics.height,
+        "fl_x": intrinsics.fx,
+        "fl_y": intrinsics.fy,
+        "cx": intrinsics.cx,
+        "cy": intrinsics.cy,
+        "camera_model": intrinsics.camera_model,
+    }
+    if intrinsics.camera_model == "OPENCV":
+        meta.update(dict(zip(("k1", "k2", "p1", "p2"), intrinsics.distortion)))
+    meta["frames"] = entries
+    if scene_info:
+        meta["scene_info"] = scene_info
+    path = root / TRANSFORMS
+    tmp = path.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(meta, indent=1))
+    tmp.replace(path)
+    return path
+
+
+def _rows(mat: np.ndarray) -> list[list[float]]:
+    return [[float(x) for x in row] for row in np.asarray(mat, dtype=np.float64)]

@@ -1,0 +1,1 @@
+"""Camera conventions and rigid-transform helpers shared by data, renderer and inits."""

@@ -1,0 +1,61 @@
+"""The registry: one plain dict per slot, mapping an entry name to its config dataclass.
+
+Each config dataclass sits beside the code it configures and is registered with
+``@register(slot, name)``. A method or an ablation is then data: a slot name plus a
+table of that entry's fields. Entry modules are imported lazily by ``get`` through
+``_ENTRY_MODULES`` so that importing the registry costs nothing.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any, Callable, TypeVar
+
+from lhgs.config import from_dict
+from lhgs.errors import ConfigError
+
+T = TypeVar("T")
+
+SLOTS = ("init", "strategy", "pose", "tone", "regularizer", "model", "backend")
+
+REGISTRY: dict[str, dict[str, type]] = {slot: {} for slot in SLOTS}
+
+# Modules whose import registers a slot's entries.
+_ENTRY_MODULES: dict[str, tuple[str, ...]] = {
+    "init": ("lhgs.init",),
+}
+
+
+def register(slot: str, name: str) -> Callable[[type[T]], type[T]]:
+    if slot not in REGISTRY:
+        raise KeyError(f"unknown registry slot {slot!r} (known: {', '.join(SLOTS)})")
+
+    def decorate(cls: type[T]) -> type[T]:
+        if name in REGISTRY[slot] and REGISTRY[slot][name] is not cls:
+            raise KeyError(f"{slot} entry {name!r} is registered twice")
+        REGISTRY[slot][name] = cls
+        cls.registry_name = name  # type: ignore[attr-defined]
+        return cls
+
+    return decorate
+
+
+def entries(slot: str) -> dict[str, type]:
+    for module in _ENTRY_MODULES.get(slot, ()):
+        importlib.import_module(module)
+    return REGISTRY[slot]
+
+
+def get(slot: str, name: str) -> type:
+    known = entries(slot)
+    if name not in known:
+        raise ConfigError("registry", f"{slot}.name", f"unknown entry {name!r} (known: {', '.join(sorted(known))})")
+    return known[name]
+
+
+def build_config(slot: str, table: dict[str, Any], source: str = "<dict>") -> Any:
+    """Config of the entry named by ``table['name']``, from the rest of the table."""
+    if "name" not in table:
+        raise ConfigError(source, f"{slot}.name", "missing: every slot table names its entry")
+    rest = {k: v for k, v in table.items() if k != "name"}
+    return from_dict(get(slot, table["name"]), rest, source, prefix=f"{slot}.")

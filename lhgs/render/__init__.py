@@ -1,0 +1,1 @@
+"""The shared differentiable renderer."""
