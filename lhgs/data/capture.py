@@ -192,7 +192,7 @@ def _read_map(path: Path, where: str) -> np.ndarray:
                 raise ValueError("expected a 16-bit PNG")
             return raw.astype(np.float32) / 1000.0
         return np.asarray(np.load(path, allow_pickle=False), dtype=np.float32)
-    except (OSError, ValueError) as err:
+    except (OSError, ValueError, EOFError) as err:
         raise CaptureError(path, where, str(path), f"unreadable map ({err})") from None
 
 
