@@ -1,1 +1,5 @@
-"""The shared differentiable renderer."""
+"""The shared differentiable renderer: ``rasterize`` (gsplat's ``rasterization`` conventions)."""
+
+from lhgs.render.api import rasterize
+
+__all__ = ["rasterize"]
