@@ -7,6 +7,7 @@ with fixed compression, ``.npy`` through numpy, JSON with a fixed key order).
 from __future__ import annotations
 
 import json
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -38,8 +39,10 @@ class FrameRecord:
     timestamp: float | None = None
 
 
-def write_capture(root: str | Path, intrinsics: Intrinsics, frames: list[FrameRecord], scene_info: dict[str, Any] | None = None) -> Path:
+def write_capture(root: str | Path, intrinsics: Intrinsics, frames: Iterable[FrameRecord], scene_info: dict[str, Any] | None = None) -> Path:
     """Write ``frames`` under ``root``; returns the path of transforms.json.
+
+    ``frames`` is consumed once, in order: a generator keeps only one frame in memory.
 
     transforms.json is written last, through a temporary file, so an interrupted write
     never leaves a capture that looks complete.

@@ -1,0 +1,43 @@
+"""`lhgs synth`: write synthetic captures of the built-in rooms."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import re
+
+HELP = "Write synthetic lighthouse-sweep captures of the built-in rooms (one folder per scene)."
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("names", nargs="+", metavar="NAME", help="scene names (playroom, bedroom, primary_bedroom, living_room, studio) or 'all'")
+    parser.add_argument("--out", required=True, help="output folder; each scene is written to OUT/NAME/")
+    parser.add_argument("--res", default=None, metavar="WxH", help="image size in pixels (default 160x120)")
+    parser.add_argument("--frames", type=int, default=None, help="frames in the sweep (default 48)")
+    parser.add_argument("--seed", type=int, default=None, help="random seed of the camera and its effects (default 0)")
+    parser.add_argument("--config", default=None, metavar="TOML", help="a SynthConfig table; the flags above override it")
+    parser.add_argument("--ideal", action="store_true", help="switch every camera effect off (exact priors, no drift, unit exposure)")
+
+
+def run(args: argparse.Namespace) -> int:
+    from lhgs.config import load_toml
+    from lhgs.errors import ConfigError
+    from lhgs.synth import SCENES, SynthConfig, generate
+
+    names = list(SCENES) if args.names == ["all"] else args.names
+    for name in names:
+        if name not in SCENES:
+            raise ConfigError("lhgs synth", "NAME", f"unknown scene {name!r} (known: {', '.join(SCENES)}, or 'all')")
+    if args.config and args.ideal:
+        raise ConfigError("lhgs synth", "--ideal", "cannot be combined with --config")
+    cfg = load_toml(SynthConfig, args.config) if args.config else SynthConfig.ideal() if args.ideal else SynthConfig()
+    overrides = {"frames": args.frames, "seed": args.seed}
+    if args.res is not None:
+        match = re.fullmatch(r"(\d+)x(\d+)", args.res)
+        if match is None:
+            raise ConfigError("lhgs synth", "--res", f"{args.res!r} is not of the form WxH (e.g. 160x120)")
+        overrides["width"], overrides["height"] = int(match[1]), int(match[2])
+    cfg = dataclasses.replace(cfg, **{k: v for k, v in overrides.items() if v is not None})
+    for name in names:
+        print(f"wrote {generate(name, args.out, cfg)}")
+    return 0
