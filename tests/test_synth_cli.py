@@ -8,12 +8,6 @@ import lhgs.cli as cli
 from lhgs.data import Capture
 
 
-@pytest.fixture(autouse=True)
-def only_synth(monkeypatch):
-    # Other subcommands are built by other modules; building the parser must not depend on them here.
-    monkeypatch.setattr(cli, "COMMANDS", {"synth": "lhgs.cli.synth"})
-
-
 def test_synth_writes_loadable_captures(tmp_path, capsys):
     assert cli.main(["synth", "bedroom", "playroom", "--out", str(tmp_path), "--res", "40x30", "--frames", "3", "--seed", "7"]) == 0
     for name in ("bedroom", "playroom"):
