@@ -30,3 +30,12 @@ class ConfigError(LhgsError):
     def __init__(self, source: str, key: str, problem: str):
         self.source, self.key, self.problem = source, key, problem
         super().__init__(f"{source}: {key}: {problem}")
+
+
+class InitError(LhgsError):
+    """An initialization cannot produce a usable result from this capture (for example
+    too few feature matches on a textureless capture)."""
+
+    def __init__(self, capture: str | Path, init: str, problem: str):
+        self.capture, self.init, self.problem = str(capture), init, problem
+        super().__init__(f"{self.capture}: init {init}: {problem}")
