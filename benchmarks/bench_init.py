@@ -1,0 +1,70 @@
+"""Initializations on the five synthetic rooms (default priors, 48 frames at 160x120): time per
+init, with accuracy and completeness in ``extra_info``.
+
+    pytest benchmarks/bench_init.py --benchmark-only [-k plane_scaffold]
+    python benchmarks/bench_init.py [INIT ...]      # a Markdown table of the quality figures
+
+Every registered init entry is benchmarked, so entries added later join without edits.
+Scenes are generated once into ``$LHGS_BENCH_SCENES`` (default: a temporary folder).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import pytest
+
+from lhgs.data.capture import Capture
+from lhgs.init.quality import init_quality
+from lhgs.registry import entries
+from lhgs.synth import SCENES, SynthConfig, generate
+
+SCENE_NAMES = tuple(SCENES)
+INIT_NAMES = tuple(sorted(entries("init")))
+
+
+def scene_root() -> Path:
+    root = os.environ.get("LHGS_BENCH_SCENES")
+    return Path(root) if root else Path(tempfile.gettempdir()) / "lhgs_bench_scenes"
+
+
+def load_scene(name: str) -> Capture:
+    folder = scene_root() / name
+    if not (folder / "transforms.json").is_file():
+        generate(name, scene_root(), SynthConfig())
+    return Capture.load(folder)
+
+
+def evaluate(init: str, scene: str) -> dict:
+    """Run one init on one scene and score it: the figures of docs/parts/benchmarks_init.md."""
+    capture = load_scene(scene)
+    start = time.perf_counter()
+    result = entries("init")[init]().run(capture)
+    elapsed = time.perf_counter() - start
+    return {"init": init, "scene": scene, **init_quality(capture, result, time_s=elapsed).to_dict()}
+
+
+@pytest.mark.parametrize("scene", SCENE_NAMES)
+@pytest.mark.parametrize("init", INIT_NAMES)
+def test_init(benchmark, init: str, scene: str) -> None:
+    capture = load_scene(scene)
+    config = entries("init")[init]()
+    result = benchmark.pedantic(config.run, args=(capture,), rounds=1, iterations=1)
+    benchmark.extra_info.update(init_quality(capture, result).to_dict())
+
+
+def markdown_table(rows: list[dict]) -> str:
+    cols = ["init", "scene", "points", "time_s", "accuracy_median_m", "accuracy_p90_m", "completeness_2cm", "completeness_5cm", "accuracy_gauge_median_m"]
+    fmt = lambda v: "-" if v is None else f"{v:.4g}" if isinstance(v, float) else str(v)  # noqa: E731
+    lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    lines += ["| " + " | ".join(fmt(r.get(c)) for c in cols) + " |" for r in rows]
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    names = sys.argv[1:] or list(INIT_NAMES)
+    print(markdown_table([evaluate(i, s) for i in names for s in SCENE_NAMES]))

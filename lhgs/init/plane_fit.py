@@ -1,0 +1,40 @@
+"""Least-squares 3D planes through segment points, and lifting pixels onto them by ray-plane intersection."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Plane:
+    """Plane n . x = offset in camera coordinates (metres); ``normal`` is unit and faces the camera."""
+
+    normal: np.ndarray  # [3]
+    offset: float  # metres; negative, since the camera (the origin) is on the side the normal faces
+    rms_m: float  # RMS point-to-plane distance of the points it was fitted to
+
+
+def fit_plane(points: np.ndarray) -> Plane:
+    """Total-least-squares plane through points [N, 3] (N >= 3), camera frame, metres."""
+    centroid = points.mean(0)
+    _, sing, vt = np.linalg.svd(points - centroid, full_matrices=False)
+    normal = vt[-1]
+    if normal @ centroid > 0:  # face the camera at the origin
+        normal = -normal
+    rms = float(sing[-1] / np.sqrt(len(points))) if len(sing) == 3 else 0.0
+    return Plane(normal, float(normal @ centroid), rms)
+
+
+def lift_onto_plane(rays: np.ndarray, plane: Plane, min_cos: float) -> np.ndarray:
+    """Z-depth [N] (metres) where camera rays [N, 3] (z = 1) meet ``plane``; NaN where the ray
+    meets it at a grazing angle, |n . d| <= min_cos for the unit ray direction d, or behind the camera.
+
+    Near-parallel rays amplify any error of the plane into huge depths, hence the skip.
+    """
+    n_dot_r = rays @ plane.normal
+    cos = np.abs(n_dot_r) / np.linalg.norm(rays, axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        depth = plane.offset / n_dot_r
+    return np.where((cos > min_cos) & (depth > 0), depth, np.nan)

@@ -1,0 +1,138 @@
+"""One frame of the plane scaffold: segment planes, refine each plane's alignment, fit a 3D plane
+and lift the plane's pixels onto it (PAPER_FACTS §1 steps 2-4, before the merge).
+
+Arrays are flattened over the frame's pixels ([P] = H * W) so that segments are index sets.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from lhgs.init.depth_alignment import AlignmentConfig, fit_l1, fit_l1_shift, is_singular
+from lhgs.init.plane_fit import Plane, fit_plane, lift_onto_plane
+from lhgs.init.plane_segmentation import SegmentationConfig, segment_planes
+
+
+@dataclass(frozen=True)
+class PlaneConfig:
+    # A plane refits its own scale and shift only with at least this many pixels overlapping
+    # the existing scaffold (matched points); fewer keep the frame's (a 2-parameter L1 fit on fewer pixels is
+    # dominated by the few outliers it may hold).
+    min_overlap_px: int = 20
+    # The matches must span at least this share of the plane's own prior spread (std) to refit
+    # its scale; a narrow strip of overlap (a wall just entering the view) fixes the scale
+    # poorly and extrapolating it over the plane amplifies match errors, so only the shift is
+    # refitted there.
+    min_spread_ratio: float = 0.25
+    # A segment is a plane when its points' RMS distance to the fitted plane is at most this
+    # share of their median depth (1 %: 2.5 cm at 2.5 m; smooth prior warps stay below it, a
+    # curved 60-degree patch of a 1 m sphere does not) ...
+    max_rms_fraction: float = 0.01
+    # ... and the median angle between its prior normals and the plane normal is at most this
+    # (degrees): well above the noise of a normal prior, below the spread over a curved patch.
+    max_normal_angle_deg: float = 10.0
+    # Pixels whose unit ray meets the plane with |n . d| at or below this (87 degrees from the
+    # normal) are skipped: the intersection depth there is ill-conditioned.
+    min_incidence_cos: float = 0.05
+
+    def validate(self) -> None:
+        if not 0.0 <= self.min_spread_ratio <= 1.0:
+            raise ValueError(f"min_spread_ratio = {self.min_spread_ratio}: must lie in [0, 1]")
+        if self.min_overlap_px < 2:
+            raise ValueError(f"min_overlap_px = {self.min_overlap_px}: a scale and a shift need >= 2 pixels")
+        if self.max_rms_fraction <= 0 or not 0 < self.max_normal_angle_deg <= 180:
+            raise ValueError("max_rms_fraction must be positive and max_normal_angle_deg in (0, 180]")
+        if not 0.0 <= self.min_incidence_cos < 1.0:
+            raise ValueError(f"min_incidence_cos = {self.min_incidence_cos}: must lie in [0, 1)")
+
+
+@dataclass
+class FrameInputs:
+    """One frame's flattened inputs; depths in metres of the scaffold's reference scale."""
+
+    prior: np.ndarray  # [P] raw depth prior
+    valid: np.ndarray  # [P] bool, pixels whose frame-aligned depth is positive
+    normals: np.ndarray  # [P, 3] unit prior normals, OpenCV camera axes, facing the camera
+    rays: np.ndarray  # [P, 3] camera rays with z = 1 (OpenCV axes)
+    matches: Matches  # the visible scaffold points, the frame's reference depths
+    scale: float  # the frame's global alignment
+    shift: float
+
+
+@dataclass
+class Matches:
+    """Visible scaffold points paired with the frame's prior at the pixel each falls in."""
+
+    pixel: np.ndarray  # [M] flat pixel index
+    prior: np.ndarray  # [M] the frame's prior depth at that pixel
+    depth: np.ndarray  # [M] the point's surface z-depth at the pixel centre (metres)
+
+
+@dataclass
+class FrameLift:
+    depth: np.ndarray  # [P] z-depth of each pixel's point, NaN where the pixel adds none
+    normals: np.ndarray  # [P, 3] camera-frame plane normal, NaN off planes
+    plane: np.ndarray  # [P] int64 plane index within the frame, -1 off planes
+    planes: int = 0
+    rejected_planes: int = 0
+    tiny_segments: int = 0
+    grazing_pixels: int = 0
+
+
+def lift_frame(inp: FrameInputs, seg_cfg: SegmentationConfig, plane_cfg: PlaneConfig, align_cfg: AlignmentConfig, use_planes: bool) -> FrameLift:
+    """Depth, normal and plane of every pixel of one frame; pixels off planes keep the frame's alignment."""
+    depth = np.where(inp.valid, inp.scale * inp.prior + inp.shift, np.nan)
+    lift = FrameLift(depth, np.full(inp.normals.shape, np.nan), np.full(len(depth), -1, dtype=np.int64))
+    if not use_planes:
+        return lift
+    points = inp.rays * np.nan_to_num(depth)[:, None]
+    seg = segment_planes(points, inp.normals, inp.valid, seg_cfg)
+    lift.tiny_segments = seg.tiny_segments
+    match_label = seg.labels[inp.matches.pixel]
+    for label in range(seg.count):
+        pixels = np.flatnonzero(seg.labels == label)
+        scale, shift = _plane_alignment(inp, pixels, match_label == label, plane_cfg, align_cfg)
+        plane_depth = scale * inp.prior[pixels] + shift
+        plane = _accepted_plane(inp, pixels, plane_depth, plane_cfg)
+        if plane is None:
+            lift.depth[pixels] = np.where(plane_depth > 0, plane_depth, np.nan)
+            lift.rejected_planes += 1
+            continue
+        lifted = lift_onto_plane(inp.rays[pixels], plane, plane_cfg.min_incidence_cos)
+        lift.grazing_pixels += int(np.isnan(lifted).sum())
+        lift.depth[pixels] = lifted
+        lift.normals[pixels] = plane.normal
+        lift.plane[pixels] = lift.planes
+        lift.planes += 1
+    return lift
+
+
+def _plane_alignment(inp: FrameInputs, pixels: np.ndarray, overlap: np.ndarray, plane_cfg: PlaneConfig, align_cfg: AlignmentConfig) -> tuple[float, float]:
+    """Scale and shift of one plane (Eq. 2): masked L1 from the frame's, on the matches [M] (bool)
+    inside the plane's ``pixels``; only the shift where the matches span too little of the plane."""
+    start = (inp.scale, inp.shift)
+    prior, target = inp.matches.prior[overlap], inp.matches.depth[overlap]
+    if len(np.unique(inp.matches.pixel[overlap])) < plane_cfg.min_overlap_px:
+        return start
+    narrow = np.std(prior) < plane_cfg.min_spread_ratio * np.std(inp.prior[pixels])
+    if narrow or is_singular(prior, align_cfg.min_relative_spread):
+        return inp.scale, fit_l1_shift(prior, target, inp.scale)
+    scale, shift = fit_l1(prior, target, start, align_cfg.iterations)
+    return (scale, shift) if scale > 0 else start
+
+
+def _accepted_plane(inp: FrameInputs, pixels: np.ndarray, plane_depth: np.ndarray, cfg: PlaneConfig) -> Plane | None:
+    """The plane through a segment's aligned points, or None if the segment is not planar."""
+    positive = plane_depth > 0
+    if positive.sum() < 3:
+        return None
+    points = inp.rays[pixels[positive]] * plane_depth[positive, None]
+    plane = fit_plane(points)
+    if plane.rms_m > cfg.max_rms_fraction * float(np.median(plane_depth[positive])):
+        return None
+    cos = np.clip(inp.normals[pixels] @ plane.normal, -1.0, 1.0)
+    if np.degrees(np.median(np.arccos(cos))) > cfg.max_normal_angle_deg:
+        return None
+    return plane

@@ -1,0 +1,79 @@
+"""Projection of a point set into a frame: a nearest-depth map for the overlap test, and the
+visible points with the prior value each one pairs with, for the alignment fits."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+
+@dataclass
+class Projection:
+    depth: np.ndarray  # [H, W] z-depth (metres) of the nearest point per pixel, inf where none
+    pixel: np.ndarray  # [M] flat index of the pixel each visible point falls in
+    uv: np.ndarray  # [M, 2] its sub-pixel position (pixel centres at integer + 0.5)
+    cam: np.ndarray  # [M, 3] its camera-frame position (OpenCV axes, metres)
+    normals: np.ndarray  # [M, 3] its plane normal in camera axes, NaN rows: no plane
+
+
+def project_points(points_world: np.ndarray, normals_world: np.ndarray, viewmat: np.ndarray, K: np.ndarray, height: int, width: int, tolerance: float) -> Projection:
+    """Project ``points_world`` [N, 3] with unit ``normals_world`` [N, 3] (NaN rows: no plane)
+    through the OpenCV world-to-camera ``viewmat`` [4, 4] and intrinsics ``K`` [3, 3]. A point is
+    visible when it is within (1 + tolerance) of its pixel's nearest depth."""
+    depth = np.full(height * width, np.inf, dtype=np.float64)
+    rot, trans = viewmat[:3, :3], viewmat[:3, 3]
+    cam = points_world @ rot.T + trans
+    front = cam[:, 2] > 1e-9
+    cam, normals = cam[front], normals_world[front] @ rot.T
+    uv = np.stack([K[0, 0] * cam[:, 0] / cam[:, 2] + K[0, 2], K[1, 1] * cam[:, 1] / cam[:, 2] + K[1, 2]], axis=1)
+    cols, rows = np.floor(uv[:, 0]).astype(np.int64), np.floor(uv[:, 1]).astype(np.int64)
+    inside = (cols >= 0) & (cols < width) & (rows >= 0) & (rows < height)
+    pixel = rows[inside] * width + cols[inside]
+    cam, normals, uv = cam[inside], normals[inside], uv[inside]
+    np.minimum.at(depth, pixel, cam[:, 2])
+    visible = cam[:, 2] <= depth[pixel] * (1.0 + tolerance)
+    return Projection(depth.reshape(height, width), pixel[visible], uv[visible], cam[visible], normals[visible])
+
+
+def centre_depths(proj: Projection, K: np.ndarray, width: int, min_cos: float) -> np.ndarray:
+    """[M] z-depth (metres) where each point's tangent plane meets its pixel's centre ray; NaN for
+    points without a plane or whose tangent plane that ray meets with |n . d| <= min_cos.
+
+    A point lands off its pixel's centre, where the prior is sampled; sliding it along its plane
+    to the centre is exact for planes, whereas interpolating the prior is biased the same way in
+    every frame (depth is convex in pixel coordinates) and the bias accumulates over a sweep.
+    """
+    rows, cols = np.divmod(proj.pixel, width)
+    rays = np.stack([(cols + 0.5 - K[0, 2]) / K[0, 0], (rows + 0.5 - K[1, 2]) / K[1, 1], np.ones(len(cols))], axis=1)
+    n_dot_r = (proj.normals * rays).sum(1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        depth = (proj.normals * proj.cam).sum(1) / n_dot_r
+        stable = np.abs(n_dot_r) / np.linalg.norm(rays, axis=1) > min_cos
+    return np.where(stable & (depth > 0), depth, np.nan)
+
+
+def sample_bilinear(image: np.ndarray, valid: np.ndarray, uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Bilinear samples [M] of ``image`` [H, W] at sub-pixel ``uv`` [M, 2], and a mask [M] of those
+    whose four neighbours are all ``valid`` [H, W], so that no invalid value leaks in."""
+    height, width = image.shape
+    x = np.clip(uv[:, 0] - 0.5, 0.0, width - 1.0)
+    y = np.clip(uv[:, 1] - 0.5, 0.0, height - 1.0)
+    x0 = np.clip(np.floor(x).astype(np.int64), 0, max(width - 2, 0))
+    y0 = np.clip(np.floor(y).astype(np.int64), 0, max(height - 2, 0))
+    x1, y1 = np.minimum(x0 + 1, width - 1), np.minimum(y0 + 1, height - 1)
+    fx, fy = x - x0, y - y0
+    corners = [(y0, x0, (1 - fx) * (1 - fy)), (y0, x1, fx * (1 - fy)), (y1, x0, (1 - fx) * fy), (y1, x1, fx * fy)]
+    value = sum(w * image[r, c] for r, c, w in corners)
+    ok = np.logical_and.reduce([valid[r, c] for r, c, _ in corners])
+    return value, ok
+
+
+def fill_gaps(depth: np.ndarray) -> np.ndarray:
+    """Nearest depth over each 3x3 neighbourhood of ``depth`` [H, W] (inf = empty).
+
+    Points lifted from a neighbouring view land about one per pixel, leaving single-pixel
+    gaps from rounding; filling them keeps those gaps from counting as newly observed.
+    """
+    return cv2.erode(depth.astype(np.float32), np.ones((3, 3), np.uint8), borderType=cv2.BORDER_REPLICATE).astype(np.float64)

@@ -1,0 +1,31 @@
+"""Scale-and-shift fits: closed form, the L1 optimum under outliers, and singular priors."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from lhgs.init.depth_alignment import fit_l1, fit_l1_shift, fit_least_squares, is_singular
+
+
+def test_least_squares_is_exact_on_affine_data():
+    prior = np.linspace(0.5, 3.0, 100)
+    assert np.allclose(fit_least_squares(prior, 1.7 * prior - 0.3), (1.7, -0.3))
+
+
+def test_l1_ignores_a_third_of_gross_outliers():
+    rng = np.random.default_rng(0)
+    prior = rng.uniform(1.0, 4.0, 3000)
+    target = 0.8 * prior + 0.25
+    bad = rng.random(3000) < 0.3
+    target[bad] += rng.uniform(-2.0, 0.5, bad.sum())  # occluders in front, a few behind
+    lsq = fit_least_squares(prior, target)
+    assert abs(lsq[0] - 0.8) > 0.01  # least squares is pulled away ...
+    scale, shift = fit_l1(prior, target, lsq, 20)
+    assert abs(scale - 0.8) < 1e-4 * 0.8 and abs(shift - 0.25) < 1e-3  # ... L1 is not
+
+
+def test_singular_prior_and_shift_only_fit():
+    assert is_singular(np.full(50, 2.0), 1e-3)
+    assert not is_singular(np.linspace(1, 2, 50), 1e-3)
+    target = np.r_[np.full(60, 3.0), np.full(40, 9.0)]
+    assert fit_l1_shift(np.full(100, 2.0), target, 1.0) == 1.0  # the median residual

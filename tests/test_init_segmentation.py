@@ -1,0 +1,42 @@
+"""Mean-shift plane segmentation: the modes of known clusters, and the walls of the box room."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from lhgs.data.capture import Intrinsics
+from lhgs.geometry.convention import GL_TO_CV, backproject_zdepth
+from lhgs.init.mean_shift import assign_to_modes, mean_shift_modes
+from lhgs.init.plane_segmentation import SegmentationConfig, segment_planes
+from tests.analytic_room import lighthouse_c2w, trace_box
+
+
+def test_mean_shift_finds_the_cluster_centres():
+    rng = np.random.default_rng(0)
+    centres = np.array([[0.0, 0.0, 0.0], [4.0, 0.0, 1.0], [0.0, 5.0, -2.0]])
+    samples = np.concatenate([c + 0.2 * rng.standard_normal((500, 3)) for c in centres])
+    modes = mean_shift_modes(samples, 1.0, 20, 3, 10)
+    assert len(modes) == 3
+    for c in centres:
+        assert np.linalg.norm(modes - c, axis=1).min() < 0.05
+    labels = assign_to_modes(samples, modes, 2.0)
+    assert len(np.unique(labels[:500])) == 1 and len(np.unique(labels)) == 3
+    assert (assign_to_modes(np.array([[50.0, 50.0, 50.0]]), modes, 2.0) == -1).all()
+
+
+def test_box_room_walls_are_separated():
+    intr = Intrinsics(80, 60, 40.0, 40.0, 40.0, 30.0)
+    K = intr.K()
+    for yaw in np.radians([0.0, 40.0, 135.0, 225.0]):
+        c2w = lighthouse_c2w(yaw)
+        traced = trace_box(c2w, K, intr.height, intr.width)
+        points = backproject_zdepth(traced.depth, K).reshape(-1, 3)
+        normals = (traced.normals_world @ (c2w[:3, :3] @ GL_TO_CV)).reshape(-1, 3)  # world -> OpenCV camera
+        seg = segment_planes(points, normals, np.ones(len(points), bool), SegmentationConfig())
+        truth = traced.surface.ravel()
+        labelled = seg.labels >= 0
+        assert labelled.mean() > 0.95
+        # purity: each segment's share of its majority wall, weighted by size
+        majority = sum(np.bincount(truth[seg.labels == k]).max() for k in range(seg.count))
+        assert majority / labelled.sum() > 0.95
+        assert seg.count >= len(np.unique(truth[np.bincount(truth, minlength=6)[truth] > 0.01 * truth.size]))
