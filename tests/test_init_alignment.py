@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from lhgs.init.depth_alignment import fit_l1, fit_l1_shift, fit_least_squares, is_singular
 
@@ -29,3 +30,18 @@ def test_singular_prior_and_shift_only_fit():
     assert not is_singular(np.linspace(1, 2, 50), 1e-3)
     target = np.r_[np.full(60, 3.0), np.full(40, 9.0)]
     assert fit_l1_shift(np.full(100, 2.0), target, 1.0) == 1.0  # the median residual
+
+
+def test_planar_shift_straightens_an_oblique_wall():
+    from lhgs.geometry.convention import backproject_zdepth
+    from lhgs.init.planar_shift import ShiftConfig, fit_planar_shift
+
+    K = np.array([[40.0, 0.0, 40.0], [0.0, 40.0, 30.0], [0.0, 0.0, 1.0]])
+    rays = backproject_zdepth(np.ones((60, 80)), K).reshape(-1, 3)
+    normal = np.array([0.6, 0.0, -0.8])  # a wall turned 37 degrees, facing the camera
+    depth = -2.0 / (rays @ normal)  # n . X = -2 m
+    labels = np.zeros(len(rays), dtype=np.int64)
+    fit = fit_planar_shift(depth + 0.3, labels, rays, np.tile(normal, (len(rays), 1)), ShiftConfig())
+    assert fit.conditioned and fit.shift == pytest.approx(-0.3, abs=1e-6)
+    flat = fit_planar_shift(np.full(len(rays), 2.0), labels, rays, np.tile([0.0, 0.0, -1.0], (len(rays), 1)), ShiftConfig())
+    assert not flat.conditioned  # a wall seen straight on cannot fix a shift

@@ -36,6 +36,10 @@ class PlaneConfig:
     # Pixels whose unit ray meets the plane with |n . d| at or below this (87 degrees from the
     # normal) are skipped: the intersection depth there is ill-conditioned.
     min_incidence_cos: float = 0.05
+    # A plane's own fit may move its median depth at most this share from the frame's global
+    # alignment (5 %, above the few per cent a prior's warp leaves, far below a collapsed fit);
+    # a larger change means the overlap holds another surface, and the frame's alignment is kept.
+    max_refine_rel: float = 0.05
 
     def validate(self) -> None:
         if not 0.0 <= self.min_spread_ratio <= 1.0:
@@ -59,6 +63,8 @@ class FrameInputs:
     matches: Matches  # the visible scaffold points, the frame's reference depths
     scale: float  # the frame's global alignment
     shift: float
+    labels: np.ndarray | None = None  # [P] plane segments found beforehand (-1: none); None: segment here
+    refine: bool = True  # False: every plane keeps the frame's alignment (its overlap is not trusted)
 
 
 @dataclass
@@ -87,13 +93,19 @@ def lift_frame(inp: FrameInputs, seg_cfg: SegmentationConfig, plane_cfg: PlaneCo
     lift = FrameLift(depth, np.full(inp.normals.shape, np.nan), np.full(len(depth), -1, dtype=np.int64))
     if not use_planes:
         return lift
-    points = inp.rays * np.nan_to_num(depth)[:, None]
-    seg = segment_planes(points, inp.normals, inp.valid, seg_cfg)
-    lift.tiny_segments = seg.tiny_segments
-    match_label = seg.labels[inp.matches.pixel]
-    for label in range(seg.count):
-        pixels = np.flatnonzero(seg.labels == label)
-        scale, shift = _plane_alignment(inp, pixels, match_label == label, plane_cfg, align_cfg)
+    if inp.labels is None:
+        seg = segment_planes(inp.rays * np.nan_to_num(depth)[:, None], inp.normals, inp.valid, seg_cfg)
+        labels, lift.tiny_segments = seg.labels, seg.tiny_segments
+    else:
+        labels = np.where(inp.valid, inp.labels, -1)
+    match_label = labels[inp.matches.pixel]
+    order = np.argsort(labels, kind="stable")
+    bounds = np.searchsorted(labels[order], np.arange(labels.max() + 2))
+    for label in range(int(labels.max()) + 1):
+        pixels = order[bounds[label] : bounds[label + 1]]
+        if pixels.size == 0:
+            continue
+        scale, shift = _plane_alignment(inp, pixels, match_label == label, plane_cfg, align_cfg) if inp.refine else (inp.scale, inp.shift)
         plane_depth = scale * inp.prior[pixels] + shift
         plane = _accepted_plane(inp, pixels, plane_depth, plane_cfg)
         if plane is None:
@@ -118,9 +130,17 @@ def _plane_alignment(inp: FrameInputs, pixels: np.ndarray, overlap: np.ndarray, 
         return start
     narrow = np.std(prior) < plane_cfg.min_spread_ratio * np.std(inp.prior[pixels])
     if narrow or is_singular(prior, align_cfg.min_relative_spread):
-        return inp.scale, fit_l1_shift(prior, target, inp.scale)
+        shifted = (inp.scale, fit_l1_shift(prior, target, inp.scale))
+        return shifted if _moves_little(inp, pixels, shifted, plane_cfg.max_refine_rel) else start
     scale, shift = fit_l1(prior, target, start, align_cfg.iterations)
-    return (scale, shift) if scale > 0 else start
+    return (scale, shift) if scale > 0 and _moves_little(inp, pixels, (scale, shift), plane_cfg.max_refine_rel) else start
+
+
+def _moves_little(inp: FrameInputs, pixels: np.ndarray, fit: tuple[float, float], max_rel: float) -> bool:
+    """Whether ``fit`` keeps the plane's median depth within ``max_rel`` of the frame's alignment."""
+    median = float(np.median(inp.prior[pixels]))
+    frame_depth = inp.scale * median + inp.shift
+    return abs(fit[0] * median + fit[1] - frame_depth) <= max_rel * abs(frame_depth)
 
 
 def _accepted_plane(inp: FrameInputs, pixels: np.ndarray, plane_depth: np.ndarray, cfg: PlaneConfig) -> Plane | None:

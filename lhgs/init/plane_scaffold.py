@@ -1,10 +1,15 @@
 """The plane scaffold (LighthouseGS §3.1, PAPER_FACTS §1 steps 0-5): training frames in capture
-order, each frame's depth prior aligned to the points gathered so far, split into planes, each
-plane aligned on its own and flattened onto a fitted 3D plane, and only newly observed pixels
+order, each frame's depth prior aligned, split into planes, each plane aligned on its own to the
+points gathered so far and flattened onto a fitted 3D plane, and only newly observed pixels
 added; the result is voxel-downsampled.
 
-The scaffold lives in the device-pose frame; its scale is the first training frame's prior,
-taken as is (step 0).
+Step 1 (one scale and shift per frame) is solved for all frames at once before the sequential
+pass (lhgs.init.global_alignment, from every overlapping pair and each frame's own planes):
+fitted frame by frame against the scaffold, each frame's error becomes the next one's
+reference and the scale random-walks over a sweep. The fit against the scaffold remains as a
+check: a frame whose overlap disagrees with its global alignment is not refined per plane.
+The scaffold lives in the device-pose frame; its scale is the first training frame's prior
+(step 0; its shift is corrected like every other frame's).
 """
 
 from __future__ import annotations
@@ -17,10 +22,12 @@ import numpy as np
 from lhgs.data.capture import TRANSFORMS, Capture, Intrinsics
 from lhgs.errors import CaptureError
 from lhgs.geometry.convention import backproject_zdepth, normals_gl_to_cv
-from lhgs.init.base import InitResult, PointCloud
-from lhgs.init.depth_alignment import AlignmentConfig, fit_l1, fit_l1_shift, fit_least_squares, is_singular
+from lhgs.init.base import InitResult
+from lhgs.init.depth_alignment import AlignmentConfig, fit_l1_shift, is_singular
+from lhgs.init.global_alignment import FrameView, GlobalAlignmentConfig, align_frames
+from lhgs.init.planar_shift import ShiftConfig, fit_planar_shift
 from lhgs.init.plane_lifting import FrameInputs, FrameLift, Matches, PlaneConfig, lift_frame
-from lhgs.init.plane_segmentation import SegmentationConfig
+from lhgs.init.plane_segmentation import SegmentationConfig, segment_planes
 from lhgs.init.scaffold_points import ScaffoldPoints
 from lhgs.init.voxel import downsample_to_count
 from lhgs.init.zbuffer import Projection, centre_depths, fill_gaps, project_points, sample_bilinear
@@ -31,6 +38,8 @@ from lhgs.registry import register
 @dataclass(frozen=True)
 class PlaneScaffold:
     alignment: AlignmentConfig = field(default_factory=AlignmentConfig)
+    global_alignment: GlobalAlignmentConfig = field(default_factory=GlobalAlignmentConfig)
+    planar_shift: ShiftConfig = field(default_factory=ShiftConfig)
     segmentation: SegmentationConfig = field(default_factory=SegmentationConfig)
     planes: PlaneConfig = field(default_factory=PlaneConfig)
     # False skips segmentation and plane fitting: per-frame aligned depth only (the
@@ -43,12 +52,18 @@ class PlaneScaffold:
     # Points after voxel downsampling: 100k covers a 75 m^2 room at about 2.7 cm spacing, finer
     # than the 5 cm completeness radius and within what a CPU renderer trains on.
     target_points: int = 100_000
+    # A frame whose overlap with the scaffold implies a depth scale more than this share off its
+    # global alignment is not refined per plane (a collapse guard, counted as a fallback): the
+    # global fit rests on all its pairs, the overlap on one strip that may hold another surface.
+    max_overlap_disagreement: float = 0.1
 
     def validate(self) -> None:
         if self.occlusion_tolerance < 0:
             raise ValueError(f"occlusion_tolerance = {self.occlusion_tolerance}: must be >= 0")
         if self.target_points < 1:
             raise ValueError(f"target_points = {self.target_points}: must be >= 1")
+        if self.max_overlap_disagreement <= 0:
+            raise ValueError(f"max_overlap_disagreement = {self.max_overlap_disagreement}: must be positive")
 
     def run(self, capture: Capture) -> InitResult:
         start = time.perf_counter()
@@ -60,33 +75,35 @@ class PlaneScaffold:
         stats = _ScaffoldStats()
         if self.use_planes and not use_planes:
             stats.warnings.append("no normal prior in the capture: planes are skipped")
+        frames = [self._prepare(capture, i, use_planes, stats) for i in indices]
+        solved = align_frames([f.view for f in frames], self.global_alignment)
         points = ScaffoldPoints()
         scale, shift = 1.0, 0.0
-        for k, i in enumerate(indices):
-            frame = capture.frames[i]
-            prior = capture.prior_depth(i).astype(np.float64).ravel()
-            positive = prior > 0
-            stats.nonpositive_prior_pixels += int((~positive).sum())
-            if k == 0 and not positive.any():
-                raise CaptureError(frame.maps["prior_depth_file_path"], f"frames[{i}].prior_depth_file_path", "no positive value", "the first training frame sets the scaffold's scale and needs positive prior depth")
-            intr, viewmat = frame.intrinsics, frame.viewmat
-            rays = backproject_zdepth(np.ones((intr.height, intr.width)), intr.K()).reshape(-1, 3)
-            normals = _prior_normals(capture, i, rays) if use_planes else None
+        for k, (i, frame) in enumerate(zip(indices, frames)):
+            intr, viewmat = capture.frames[i].intrinsics, capture.frames[i].viewmat
             proj = project_points(points.means(), points.normals(), viewmat, intr.K(), intr.height, intr.width, self.occlusion_tolerance)
-            matches = self._matches(proj, intr, prior, positive, normals)
-            if k > 0:
-                scale, shift, reason = self._frame_alignment(matches, int(positive.sum()), (scale, shift))
-                if reason:
-                    stats.fallback_frames[str(i)] = reason
+            matches = self._matches(proj, intr, frame.prior, frame.positive, frame.normals)
+            refine = True
+            if k > 0 and frame.singular:
+                scale, shift, reason = scale, fit_l1_shift(matches.prior, matches.depth, scale) if len(matches.prior) else shift, "singular"
+            elif not solved.constrained[k]:
+                reason = "low_overlap"  # no pair links the frame to the others: the previous alignment
+            else:
+                scale, shift = float(solved.scale[k]), float(solved.shift[k])
+                refine = self._overlap_agrees(matches, scale, shift)
+                reason = "" if refine else "inconsistent_overlap"
+            if reason:
+                stats.fallback_frames[str(i)] = reason
             stats.frame_indices.append(i)
             stats.frame_scale.append(scale)
             stats.frame_shift.append(shift)
-            valid = positive & (scale * prior + shift > 0)
-            inputs = FrameInputs(prior, valid, normals if use_planes else np.zeros_like(rays), rays, matches, scale, shift)
+            valid = frame.positive & (scale * frame.prior + shift > 0)
+            normals = frame.normals if use_planes else np.zeros_like(frame.rays)
+            inputs = FrameInputs(frame.prior, valid, normals, frame.rays, matches, scale, shift, frame.labels, refine)
             lift = lift_frame(inputs, self.segmentation, self.planes, self.alignment, use_planes)
             stats.add(lift)
             new = self._newly_observed(lift.depth, fill_gaps(proj.depth).ravel())
-            points.add(lift, new, rays, viewmat, capture.image(i).reshape(-1, 3), i)
+            points.add(lift, new, frame.rays, viewmat, capture.image(i).reshape(-1, 3), i)
         cloud = points.cloud()
         stats.points_before_downsample = len(cloud)
         keep, voxel_m = downsample_to_count(cloud.means, self.target_points)
@@ -98,20 +115,39 @@ class PlaneScaffold:
         stats.time_s = time.perf_counter() - start
         return InitResult(cloud, None, stats.as_dict(len(cloud)))
 
-    def _frame_alignment(self, matches: Matches, positive_px: int, previous: tuple[float, float]) -> tuple[float, float, str]:
-        """Global scale and shift of a frame (step 1) and why it fell back to ``previous`` ("" if it
-        did not). A singular or failed fit keeps the previous scale and fits the shift only: per-frame
-        priors have unrelated scales, but a frame too flat to fix its scale varies too little in
-        depth for a wrong scale to matter much."""
-        if len(matches.prior) < max(self.alignment.min_overlap_fraction * positive_px, 2):
-            return (*previous, "low_overlap")
-        p, t = matches.prior, matches.depth
-        if is_singular(p, self.alignment.min_relative_spread):
-            return previous[0], fit_l1_shift(p, t, previous[0]), "singular"
-        scale, shift = fit_l1(p, t, fit_least_squares(p, t), self.alignment.iterations)
-        if scale <= 0:  # larger prior means farther: a non-positive scale is a failed fit
-            return previous[0], fit_l1_shift(p, t, previous[0]), "nonpositive_scale"
-        return scale, shift, ""
+    def _prepare(self, capture: Capture, i: int, use_planes: bool, stats: "_ScaffoldStats") -> "_Frame":
+        """Frame i's prior, rays, normals, plane segments and own shift estimate (planar_shift)."""
+        frame = capture.frames[i]
+        intr = frame.intrinsics
+        prior = capture.prior_depth(i).astype(np.float64).ravel()
+        positive = prior > 0
+        stats.nonpositive_prior_pixels += int((~positive).sum())
+        if i == capture.train_indices[0] and not positive.any():
+            raise CaptureError(frame.maps["prior_depth_file_path"], f"frames[{i}].prior_depth_file_path", "no positive value", "the first training frame sets the scaffold's scale and needs positive prior depth")
+        rays = backproject_zdepth(np.ones((intr.height, intr.width)), intr.K()).reshape(-1, 3)
+        singular = not positive.any() or is_singular(prior[positive], self.alignment.min_relative_spread)
+        normals, labels, planar = None, None, float("nan")
+        if use_planes:
+            normals = _prior_normals(capture, i, rays)
+            # Segmentation is invariant to the frame's scale and nearly so to its shift: segments
+            # of the raw prior serve the shift estimate and the lifting alike.
+            seg = segment_planes(rays * np.where(positive, prior, 0.0)[:, None], normals, positive, self.segmentation)
+            labels = seg.labels
+            stats.tiny_segments += seg.tiny_segments
+            fit = fit_planar_shift(prior, labels, rays, normals, self.planar_shift)
+            planar = fit.shift if fit.conditioned else planar
+        view = FrameView(np.where(positive, prior, 0.0).reshape(intr.height, intr.width), intr.K(), frame.viewmat, planar, bool(positive.any()))
+        return _Frame(prior, positive, rays, normals, labels, view, singular)
+
+    def _overlap_agrees(self, matches: Matches, scale: float, shift: float) -> bool:
+        """Whether the scaffold's depths where the frame overlaps it agree with the frame's global
+        alignment to ``max_overlap_disagreement`` (a robust median ratio); no overlap agrees."""
+        aligned = scale * matches.prior + shift
+        ok = aligned > 0
+        if ok.sum() < 2:
+            return True
+        ratio = float(np.median(matches.depth[ok] / aligned[ok]))
+        return abs(np.log(ratio)) <= np.log1p(self.max_overlap_disagreement)
 
     def _matches(self, proj: Projection, intr: Intrinsics, prior: np.ndarray, positive: np.ndarray, normals: np.ndarray | None) -> Matches:
         """Visible points paired with the frame's prior [P] (positive where ``positive`` [P]).
@@ -139,6 +175,19 @@ class PlaneScaffold:
         with np.errstate(invalid="ignore"):
             seen = covered_depth <= depth * (1.0 + self.occlusion_tolerance)
         return np.isfinite(depth) & ~seen
+
+
+@dataclass
+class _Frame:
+    """One training frame's flattened inputs, prepared before the sequential pass."""
+
+    prior: np.ndarray  # [P] raw depth prior
+    positive: np.ndarray  # [P] bool, prior > 0
+    rays: np.ndarray  # [P, 3] camera rays with z = 1 (OpenCV axes)
+    normals: np.ndarray | None  # [P, 3] unit prior normals facing the camera, None without planes
+    labels: np.ndarray | None  # [P] plane segments of the raw prior, None without planes
+    view: FrameView  # what the global alignment needs
+    singular: bool  # too uniform a prior to separate its scale from its shift
 
 
 @dataclass

@@ -12,10 +12,11 @@ that best aligns the init's cameras to the true ones. A point is scored in the t
 (true pose) that sees it nearest its image centre, as its distance to the true surface's
 tangent plane at the pixel it falls in (true normals), or its depth error without them.
 
-The plane scaffold's scale and depth offset are those of the first frame's prior, which is
-only affine in depth; ``affine_gauge`` additionally reports accuracy after the one depth
-affine map (fitted robustly, in each point's own frame) that best matches that gauge to the
-truth, the error a metric first prior would leave.
+The plane scaffold's scale is that of the first frame's prior, which is relative (one unknown
+factor); ``depth_gauge`` additionally reports accuracy and completeness after fixing that one
+gauge: every point's depth in its own (device) camera multiplied by one global factor, the
+median ratio of true to estimated depth (closed form, robust), as monocular reconstructions are
+scored up to scale. A shift is no gauge: a wrong one bends planes, which the metric must see.
 """
 
 from __future__ import annotations
@@ -28,15 +29,12 @@ from scipy.spatial import cKDTree
 from lhgs.data.capture import Capture, Intrinsics
 from lhgs.geometry.convention import backproject_zdepth, invert_rigid, normals_gl_to_cv
 from lhgs.init.base import InitResult
-from lhgs.init.depth_alignment import fit_l1, fit_least_squares
 
 # Radii of the completeness figures, metres.
 COMPLETENESS_RADII_M = (0.02, 0.05)
 # Pixel stride of the true surface samples for completeness: every second row and column
 # (a quarter of the pixels) changes the figure by well under a per cent and quarters the cost.
 COMPLETENESS_STRIDE = 2
-# IRLS steps of the gauge fit (as the scaffold's own alignment).
-_GAUGE_ITERATIONS = 20
 
 
 @dataclass
@@ -48,10 +46,11 @@ class InitQuality:
     accuracy_p90_m: float
     completeness_2cm: float
     completeness_5cm: float
-    accuracy_gauge_median_m: float | None = None  # after the depth-affine gauge fit
+    accuracy_gauge_median_m: float | None = None  # after the global depth-scale gauge fit
     accuracy_gauge_p90_m: float | None = None
+    completeness_gauge_2cm: float | None = None
+    completeness_gauge_5cm: float | None = None
     gauge_scale: float | None = None
-    gauge_shift_m: float | None = None
     rotation_error_median_deg: float | None = None  # own poses only, after similarity alignment
     rotation_error_max_deg: float | None = None
     translation_error_rmse_m: float | None = None
@@ -64,7 +63,7 @@ def has_ground_truth(capture: Capture) -> bool:
     return capture.has_gt_poses and capture.has("depth_file_path")
 
 
-def init_quality(capture: Capture, result: InitResult, time_s: float | None = None, affine_gauge: bool = True) -> InitQuality:
+def init_quality(capture: Capture, result: InitResult, time_s: float | None = None, depth_gauge: bool = True) -> InitQuality:
     """Score ``result`` against the capture's true depth and poses (``has_ground_truth``)."""
     indices = capture.train_indices
     cloud = result.points
@@ -82,13 +81,14 @@ def init_quality(capture: Capture, result: InitResult, time_s: float | None = No
         completeness_2cm=complete[0],
         completeness_5cm=complete[1],
     )
-    if affine_gauge and cloud.frame_ids is not None and est_c2w is None:
-        gauged, (scale, shift) = gauge_corrected_points(capture, cloud.means.astype(np.float64), cloud.frame_ids)
+    if depth_gauge and cloud.frame_ids is not None and est_c2w is None:
+        gauged, scale = gauge_corrected_points(capture, cloud.means.astype(np.float64), cloud.frame_ids)
         gauge_errors = surface_errors(capture, gauged, indices)
         gauge_errors = gauge_errors[np.isfinite(gauge_errors)]
         quality.accuracy_gauge_median_m = _percentile(gauge_errors, 50)
         quality.accuracy_gauge_p90_m = _percentile(gauge_errors, 90)
-        quality.gauge_scale, quality.gauge_shift_m = scale, shift
+        quality.completeness_gauge_2cm, quality.completeness_gauge_5cm = completeness(capture, gauged, indices)
+        quality.gauge_scale = scale
     if est_c2w is not None:
         rot_err, trans_rmse = pose_errors(est_c2w, invert_rigid(capture.viewmats(gt=True)))
         quality.rotation_error_median_deg = float(np.median(rot_err))
@@ -111,9 +111,9 @@ def true_frame_points(capture: Capture, means: np.ndarray, frame_ids: np.ndarray
     return scale * means @ rot.T + trans
 
 
-def gauge_corrected_points(capture: Capture, means: np.ndarray, frame_ids: np.ndarray) -> tuple[np.ndarray, tuple[float, float]]:
-    """Points [N, 3] in the true frame after one depth affine map z -> scale * z + shift, applied
-    in each point's own (device) camera and fitted (L1) to the true depth where it falls."""
+def gauge_corrected_points(capture: Capture, means: np.ndarray, frame_ids: np.ndarray) -> tuple[np.ndarray, float]:
+    """Points [N, 3] in the true frame after one global depth scale, applied in each point's own
+    (device) camera: the median ratio of the true depth where the points fall to their own."""
     viewmats = capture.viewmats()
     cam = np.einsum("nij,nj->ni", viewmats[frame_ids, :3, :3], means) + viewmats[frame_ids, :3, 3]
     true_z = np.full(len(means), np.nan)
@@ -121,11 +121,9 @@ def gauge_corrected_points(capture: Capture, means: np.ndarray, frame_ids: np.nd
         sel = np.flatnonzero(frame_ids == f)
         true_z[sel] = _depth_at(capture, int(f), cam[sel])
     ok = np.isfinite(true_z) & (cam[:, 2] > 0)
-    z, target = cam[ok, 2], true_z[ok]
-    scale, shift = fit_l1(z, target, fit_least_squares(z, target), _GAUGE_ITERATIONS)
-    corrected = cam * ((scale * cam[:, 2] + shift) / cam[:, 2])[:, None]
+    scale = float(np.median(true_z[ok] / cam[ok, 2])) if ok.any() else 1.0
     true_c2w = invert_rigid(capture.viewmats(gt=True))[frame_ids]
-    return np.einsum("nij,nj->ni", true_c2w[:, :3, :3], corrected) + true_c2w[:, :3, 3], (scale, shift)
+    return np.einsum("nij,nj->ni", true_c2w[:, :3, :3], scale * cam) + true_c2w[:, :3, 3], scale
 
 
 def surface_errors(capture: Capture, points: np.ndarray, indices: list[int]) -> np.ndarray:

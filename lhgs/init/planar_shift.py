@@ -1,0 +1,89 @@
+"""The per-frame shift of a depth prior, from the flatness of its planes (no other frame needed).
+
+Adding a constant to z-depth bends every plane that is not seen straight on: the points
+(D(u) + b) r(u) of a planar segment with normal n lie on a plane n . X = c only for the
+right b. Dividing out the frame's unknown scale alpha, each pixel of segment s gives one
+linear equation  n_s . r(u) (D(u) + b) = c_s  in the frame's shift b (prior units) and the
+segment's offset c_s. Pooled over segments (each its own c_s) it is a within-group linear
+regression of g D on g, with g = n_s . r(u): segments seen nearly straight on have almost no
+spread of g and weigh almost nothing, which is exactly where b is unobservable.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class ShiftConfig:
+    # IRLS steps of the Huber fit; 10 settle the weights to well under the noise here.
+    iterations: int = 10
+    # Huber threshold on the plane residual, as a share of the segment's plane offset: 1 %
+    # is above the per-pixel noise of a prior (0.5 %) and below the bend of a corner or an
+    # object that the segmentation left in a wall segment.
+    huber_rel: float = 0.01
+    # Segments whose std of n . r is below this share of its mean are nearly fronto-parallel:
+    # their points fix the shift so weakly that their outliers would dominate it.
+    min_ray_spread: float = 0.02
+    # The fit is trusted when the pooled spread of n . r, relative to its mean, reaches this
+    # (about one 20-pixel-wide oblique strip at 160 px); below it the frame keeps a fallback.
+    min_total_spread: float = 0.05
+
+    def validate(self) -> None:
+        if self.iterations < 1 or self.huber_rel <= 0 or self.min_ray_spread < 0 or self.min_total_spread <= 0:
+            raise ValueError("iterations must be >= 1, huber_rel and min_total_spread positive, min_ray_spread >= 0")
+
+
+@dataclass
+class ShiftFit:
+    shift: float  # b, prior units: the prior plus b is proportional to z-depth
+    conditioned: bool  # False: too few oblique plane pixels to trust the fit
+    segments: int  # segments that took part
+
+
+def fit_planar_shift(prior: np.ndarray, labels: np.ndarray, rays: np.ndarray, normals: np.ndarray, cfg: ShiftConfig) -> ShiftFit:
+    """Shift b of one frame's prior [P] from its plane segments ``labels`` [P] (-1: none), with
+    camera rays [P, 3] (z = 1) and unit prior normals [P, 3] facing the camera."""
+    pix = np.flatnonzero(labels >= 0)
+    if pix.size == 0:
+        return ShiftFit(0.0, False, 0)
+    seg = labels[pix]
+    count = int(seg.max()) + 1
+    sums = np.stack([np.bincount(seg, normals[pix, k], count) for k in range(3)], axis=1)
+    plane_normals = sums / np.maximum(np.linalg.norm(sums, axis=1, keepdims=True), 1e-12)
+    g = (rays[pix] * plane_normals[seg]).sum(1)  # n_s . r(u), negative: the normal faces the camera
+    weights = np.ones(pix.size)
+    spread_ok = _relative_spread(g, seg, weights, count) >= cfg.min_ray_spread
+    keep = spread_ok[seg]
+    if not keep.any():
+        return ShiftFit(0.0, False, 0)
+    g, seg, d, weights = g[keep], seg[keep], prior[pix[keep]], weights[keep]
+    y = g * d
+    shift = 0.0
+    for _ in range(cfg.iterations):
+        gx, gy = _demean(g, seg, weights, count), _demean(y, seg, weights, count)
+        shift = -float((weights * gx * gy).sum() / max((weights * gx * gx).sum(), 1e-30))
+        residual = gy + shift * gx  # n . X - c_s per pixel, prior units
+        offset = np.abs(_group_mean(y + shift * g, seg, weights, count))[seg]
+        rel = np.abs(residual) / np.maximum(offset, 1e-12)
+        weights = np.minimum(1.0, cfg.huber_rel / np.maximum(rel, 1e-12))
+    total = float(np.sqrt((_demean(g, seg, np.ones_like(g), count) ** 2).mean()) / np.abs(g).mean())
+    return ShiftFit(shift, total >= cfg.min_total_spread, int(np.unique(seg).size))
+
+
+def _group_mean(x: np.ndarray, seg: np.ndarray, w: np.ndarray, count: int) -> np.ndarray:
+    """[count] weighted mean of x [N] per segment."""
+    return np.bincount(seg, w * x, count) / np.maximum(np.bincount(seg, w, count), 1e-30)
+
+
+def _demean(x: np.ndarray, seg: np.ndarray, w: np.ndarray, count: int) -> np.ndarray:
+    return x - _group_mean(x, seg, w, count)[seg]
+
+
+def _relative_spread(x: np.ndarray, seg: np.ndarray, w: np.ndarray, count: int) -> np.ndarray:
+    """[count] std / |mean| of x [N] per segment."""
+    mean = _group_mean(x, seg, w, count)
+    var = _group_mean(x * x, seg, w, count) - mean * mean
+    return np.sqrt(np.maximum(var, 0.0)) / np.maximum(np.abs(mean), 1e-12)
