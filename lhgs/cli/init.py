@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import argparse
 
-HELP = "Initialize a capture's points (plane scaffold, random, ...): PLY points and a JSON report."
+HELP = "Initialize a capture's points: a PLY file and a JSON report"
 
 
 def configure(parser: argparse.ArgumentParser) -> None:

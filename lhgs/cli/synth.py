@@ -6,7 +6,7 @@ import argparse
 import dataclasses
 import re
 
-HELP = "Write synthetic lighthouse-sweep captures of the built-in rooms (one folder per scene)."
+HELP = "Write synthetic lighthouse-sweep captures of the built-in rooms"
 
 
 def configure(parser: argparse.ArgumentParser) -> None:

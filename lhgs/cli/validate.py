@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-HELP = "check a capture folder against the capture format and print what it holds"
+HELP = "Check capture folders against the capture format"
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
