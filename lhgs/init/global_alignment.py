@@ -8,14 +8,15 @@ gives one residual, the log of the ratio of the two depths:
 
     log(q alpha_i (D_i + b_i) + t_z) - log(alpha_j (D_j + b_j)),
 
-stacked over all pairs of overlapping frames (the loop closure of a full turn included) and
-minimised by Gauss-Newton with Huber weights, with alpha_0 = 1: the first frame's prior sets
-the scale (PAPER_FACTS §1 step 0). Log ratios are scale-free: depth residuals instead would
+taken over all pairs of overlapping frames (the loop closure of a full turn included). Each
+pair's median ratio gives one equation in the log scales, solved by linear least squares with
+alpha_0 = 1: the first frame's prior sets the scale (PAPER_FACTS §1 step 0); the pairs' pixels
+share one smooth prior warp, so a pair is one measurement, not thousands. Log ratios are scale-free: depth residuals instead would
 shrink with every alpha but the fixed one and pull the solution towards zero. Per-frame errors
-no longer add up frame after frame as in a chain of two-frame fits. The shifts are observable
-because q varies over the image of a rotated pair (a shift moves a point's depth differently in
-the two views); the scale of all frames together only weakly, through the metric translations,
-hence the gauge.
+no longer add up frame after frame as in a chain of two-frame fits. The shifts b_t come from
+each frame's own planes (lhgs.init.planar_shift): pairs fix them only relative to each other,
+not a shift common to all frames. The scale of all frames together is observable only weakly,
+through the metric translations, hence the gauge.
 """
 
 from __future__ import annotations
@@ -42,31 +43,12 @@ class GlobalAlignmentConfig:
     # Depth-consistency gates of the successive passes (relative depth difference): the first
     # pass starts from a crude guess (priors of unrelated scale), later ones from the solution.
     gates_rel: tuple[float, ...] = (10.0, 0.1, 0.05)
-    # Huber threshold of the IRLS (relative depth residual): above the 0.5 % pixel noise and the
-    # few-per-cent smooth warp of a prior, below an occlusion edge.
-    huber_rel: float = 0.02
-    # Gauss-Newton (IRLS) steps per pass.
-    irls_iterations: int = 5
-    # Error (relative depth) of one pair's mean log ratio: the pixels of a pair are not
-    # independent (a prior's smooth warp is shared by all of them), so each pair weighs as one
-    # measurement of this error, whatever its pixel count: 1 %, the mean of a 3 % warp over an overlap.
-    pair_error_rel: float = 0.01
-    # Error (relative depth) of a frame's own planarity shift (lhgs.init.planar_shift): about
-    # 5 % on the synthetic rooms' default priors. Pairs fix the shifts relative to each other
-    # but hardly a shift common to all frames, which these per-frame estimates then set on average.
-    planar_shift_error_rel: float = 0.05
-    # Refine the shifts jointly with the scales on the pairs (Gauss-Newton) after the scale-only
-    # passes. Off: on exact priors it moves correct shifts by 1e-3 (pixel interpolation at
-    # corners), and on the default synthetic priors it gains only a few tenths of a per cent.
-    joint_shifts: bool = False
 
     def validate(self) -> None:
-        if self.pixel_stride < 1 or self.irls_iterations < 1 or not self.gates_rel:
-            raise ValueError("pixel_stride and irls_iterations must be >= 1 and gates_rel non-empty")
-        if self.max_pair_angle_fov <= 0 or not 0 <= self.min_pair_fraction < 1 or self.huber_rel <= 0:
-            raise ValueError("max_pair_angle_fov and huber_rel must be positive, min_pair_fraction in [0, 1)")
-        if self.pair_error_rel <= 0 or self.planar_shift_error_rel <= 0:
-            raise ValueError("pair_error_rel and planar_shift_error_rel must be positive")
+        if self.pixel_stride < 1 or not self.gates_rel:
+            raise ValueError("pixel_stride must be >= 1 and gates_rel non-empty")
+        if self.max_pair_angle_fov <= 0 or not 0 <= self.min_pair_fraction < 1:
+            raise ValueError("max_pair_angle_fov must be positive, min_pair_fraction in [0, 1)")
 
 
 @dataclass
@@ -103,12 +85,9 @@ def align_frames(views: list[FrameView], cfg: GlobalAlignmentConfig) -> GlobalAl
     count = len(views)
     medians = np.array([np.median(v.prior[v.prior > 0]) if (v.prior > 0).any() else np.nan for v in views])
     log_scale = np.log(medians[0] / medians)  # start: similar depth in every view
-    planar = np.array([v.planar_shift for v in views])
-    shift = np.nan_to_num(planar)
-    # A frame without its own shift estimate is pulled weakly (error: its whole median depth)
-    # towards no shift, which keeps a shift common to all frames determined.
-    planar_error = np.where(np.isfinite(planar), cfg.planar_shift_error_rel, 1.0) * medians
-    planar_weight = 1.0 / planar_error**2
+    # Shifts: each frame's own planarity estimate (none: no shift); pairs fix shifts only
+    # relative to each other, not one common to all frames.
+    shift = np.nan_to_num(np.array([v.planar_shift for v in views]))
     candidates = [(i, j) for i, j in _candidate_pairs(views, cfg.max_pair_angle_fov) if views[i].usable and views[j].usable]
     constrained = np.zeros(count, bool)
     constrained[0] = True
@@ -121,8 +100,6 @@ def align_frames(views: list[FrameView], cfg: GlobalAlignmentConfig) -> GlobalAl
         if len(rows) == 0:
             break
         log_scale = _solve_log_scales(rows, count, constrained, log_scale, shift)
-    if rows and cfg.joint_shifts:
-        log_scale, shift = _solve(rows, count, constrained, cfg, log_scale, shift, (np.nan_to_num(planar), planar_weight))
     scale = np.where(constrained, np.exp(log_scale), np.nan)
     return GlobalAlignment(scale, np.where(constrained, scale * shift, np.nan), constrained, len(rows))
 
@@ -195,7 +172,7 @@ def _solve_log_scales(rows: list[_PairRows], count: int, constrained: np.ndarray
     design = np.zeros((len(rows), free.size))
     target = np.zeros(len(rows))
     for k, r in enumerate(rows):
-        residual, _ = _residuals(r, x)
+        residual = _log_ratios(r, x)
         target[k] = np.nanmedian(residual) - x[2 * r.i] + x[2 * r.j]  # the ratio without the current scales
         if column[r.j] >= 0:
             design[k, column[r.j]] += 1.0
@@ -207,45 +184,8 @@ def _solve_log_scales(rows: list[_PairRows], count: int, constrained: np.ndarray
     return out
 
 
-def _solve(rows: list[_PairRows], count: int, constrained: np.ndarray, cfg: GlobalAlignmentConfig, log_scale: np.ndarray, shift: np.ndarray, planar: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-    """Gauss-Newton with Huber weights on the log depth ratios, over the (log alpha, b) [F] of the
-    constrained frames, log alpha_0 = 0 fixed; the others keep their values. ``planar`` holds
-    each frame's own shift estimate [F] and its weight [F] (inverse variance, prior units)."""
-    unknowns = np.flatnonzero(np.repeat(constrained, 2))[1:]  # log alpha_0 is fixed
-    column = np.full(2 * count, -1)
-    column[unknowns] = np.arange(unknowns.size)
-    x = np.stack([log_scale, shift], axis=1).ravel()
-    x[0] = 0.0
-    for _ in range(cfg.irls_iterations):
-        normal = np.zeros((unknowns.size, unknowns.size))
-        gradient = np.zeros(unknowns.size)
-        for r in rows:
-            residual, jac = _residuals(r, x)
-            keep = np.isfinite(residual)
-            residual, jac = residual[keep], jac[keep]
-            huber = np.minimum(1.0, cfg.huber_rel / np.maximum(np.abs(residual), 1e-12))
-            weight = huber / (huber.sum() * cfg.pair_error_rel**2)
-            cols = column[[2 * r.i, 2 * r.i + 1, 2 * r.j, 2 * r.j + 1]]
-            used = cols >= 0
-            wj = jac[:, used] * weight[:, None]
-            normal[np.ix_(cols[used], cols[used])] += wj.T @ jac[:, used]
-            gradient[cols[used]] += wj.T @ residual
-        shift_cols = column[1::2]
-        on = shift_cols >= 0
-        normal[shift_cols[on], shift_cols[on]] += planar[1][on]
-        gradient[shift_cols[on]] += planar[1][on] * (x[1::2][on] - planar[0][on])
-        x[unknowns] -= np.linalg.solve(normal, gradient)
-    return x[0::2].copy(), x[1::2].copy()
-
-
-def _residuals(r: _PairRows, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Log depth ratios [N] of pair ``r`` at the unknowns x = (log alpha_t, b_t) interleaved [2F],
-    and their Jacobian [N, 4] in (log alpha_i, b_i, log alpha_j, b_j)."""
+def _log_ratios(r: _PairRows, x: np.ndarray) -> np.ndarray:
+    """Log depth ratios [N] of pair ``r`` at x = (log alpha_t, b_t) interleaved [2F]."""
     alpha_i, b_i, alpha_j, b_j = np.exp(x[2 * r.i]), x[2 * r.i + 1], np.exp(x[2 * r.j]), x[2 * r.j + 1]
-    rotated = r.q * alpha_i * (r.prior_i + b_i)
-    projected = rotated + r.tz
-    own = r.prior_j + b_j
     with np.errstate(invalid="ignore", divide="ignore"):
-        residual = np.log(projected) - np.log(alpha_j * own)
-        jac = np.stack([rotated / projected, r.q * alpha_i / projected, -np.ones_like(own), -1.0 / own], axis=1)
-    return residual, jac
+        return np.log(r.q * alpha_i * (r.prior_i + b_i) + r.tz) - np.log(alpha_j * (r.prior_j + b_j))

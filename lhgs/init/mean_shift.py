@@ -38,15 +38,16 @@ def mean_shift_modes(samples: np.ndarray, bandwidth: float, iterations: int, min
     for _ in range(iterations):
         weights = np.exp(-squared_distances(seeds, samples) * inv_two_h2)  # [M, S]
         seeds = (weights @ samples) / np.maximum(weights.sum(1, keepdims=True), 1e-12)
-    support = (squared_distances(seeds, samples) <= bandwidth * bandwidth).sum(1)
+    h2 = bandwidth * bandwidth
+    support = (squared_distances(seeds, samples) <= h2).sum(1)
     order = np.argsort(-support, kind="stable")
+    order = order[support[order] >= min_support]
+    close = squared_distances(seeds[order], seeds[order]) <= h2  # [K, K], once: the greedy merge only reads it
     kept: list[int] = []
-    for i in order:
-        if support[i] < min_support:
-            break
-        if not kept or squared_distances(seeds[i : i + 1], seeds[kept]).min() > bandwidth * bandwidth:
-            kept.append(int(i))
-    return seeds[kept]
+    for k in range(len(order)):
+        if not close[k, kept].any():
+            kept.append(k)
+    return seeds[order[kept]]
 
 
 def assign_to_modes(features: np.ndarray, modes: np.ndarray, max_distance: float) -> np.ndarray:

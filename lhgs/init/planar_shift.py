@@ -20,6 +20,10 @@ import numpy as np
 class ShiftConfig:
     # IRLS steps of the Huber fit; 10 settle the weights to well under the noise here.
     iterations: int = 10
+    # Every this-many-th plane pixel enters the fit: the unknowns are one shift and one offset
+    # per segment, and a quarter of 19,200 pixels (160x120) still averages the 0.5 % pixel noise
+    # far below the prior's few-per-cent warp, at a quarter of the cost.
+    pixel_step: int = 4
     # Huber threshold on the plane residual, as a share of the segment's plane offset: 1 %
     # is above the per-pixel noise of a prior (0.5 %) and below the bend of a corner or an
     # object that the segmentation left in a wall segment.
@@ -32,8 +36,8 @@ class ShiftConfig:
     min_total_spread: float = 0.05
 
     def validate(self) -> None:
-        if self.iterations < 1 or self.huber_rel <= 0 or self.min_ray_spread < 0 or self.min_total_spread <= 0:
-            raise ValueError("iterations must be >= 1, huber_rel and min_total_spread positive, min_ray_spread >= 0")
+        if self.iterations < 1 or self.pixel_step < 1 or self.huber_rel <= 0 or self.min_ray_spread < 0 or self.min_total_spread <= 0:
+            raise ValueError("iterations and pixel_step must be >= 1, huber_rel and min_total_spread positive, min_ray_spread >= 0")
 
 
 @dataclass
@@ -46,7 +50,7 @@ class ShiftFit:
 def fit_planar_shift(prior: np.ndarray, labels: np.ndarray, rays: np.ndarray, normals: np.ndarray, cfg: ShiftConfig) -> ShiftFit:
     """Shift b of one frame's prior [P] from its plane segments ``labels`` [P] (-1: none), with
     camera rays [P, 3] (z = 1) and unit prior normals [P, 3] facing the camera."""
-    pix = np.flatnonzero(labels >= 0)
+    pix = np.flatnonzero(labels >= 0)[:: cfg.pixel_step]
     if pix.size == 0:
         return ShiftFit(0.0, False, 0)
     seg = labels[pix]

@@ -16,15 +16,27 @@ class Plane:
     rms_m: float  # RMS point-to-plane distance of the points it was fitted to
 
 
-def fit_plane(points: np.ndarray) -> Plane:
-    """Total-least-squares plane through points [N, 3] (N >= 3), camera frame, metres."""
-    centroid = points.mean(0)
-    _, sing, vt = np.linalg.svd(points - centroid, full_matrices=False)
+def fit_plane(points: np.ndarray, weights: np.ndarray | None = None) -> Plane:
+    """(Weighted) total-least-squares plane through points [N, 3] (N >= 3), metres; weights [N] >= 0.
+    The normal faces the origin (the camera, in camera coordinates)."""
+    w = np.ones(len(points)) if weights is None else weights
+    centroid = (w[:, None] * points).sum(0) / w.sum()
+    _, sing, vt = np.linalg.svd(np.sqrt(w)[:, None] * (points - centroid), full_matrices=False)
     normal = vt[-1]
     if normal @ centroid > 0:  # face the camera at the origin
         normal = -normal
-    rms = float(sing[-1] / np.sqrt(len(points))) if len(sing) == 3 else 0.0
+    rms = float(sing[-1] / np.sqrt(w.sum())) if len(sing) == 3 else 0.0
     return Plane(normal, float(normal @ centroid), rms)
+
+
+def fit_plane_huber(points: np.ndarray, weights: np.ndarray, huber_m: float, iterations: int) -> Plane:
+    """Plane through points [N, 3] (metres) with base weights [N], robust to outliers by Huber
+    IRLS on the point-to-plane distance (threshold ``huber_m``, metres)."""
+    plane = fit_plane(points, weights)
+    for _ in range(iterations):
+        distance = np.abs(points @ plane.normal - plane.offset)
+        plane = fit_plane(points, weights * np.minimum(1.0, huber_m / np.maximum(distance, 1e-12)))
+    return plane
 
 
 def lift_onto_plane(rays: np.ndarray, plane: Plane, min_cos: float) -> np.ndarray:

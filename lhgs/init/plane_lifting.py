@@ -65,6 +65,7 @@ class FrameInputs:
     shift: float
     labels: np.ndarray | None = None  # [P] plane segments found beforehand (-1: none); None: segment here
     refine: bool = True  # False: every plane keeps the frame's alignment (its overlap is not trusted)
+    consensus: dict[int, Plane] | None = None  # segment label -> its multi-view plane (camera axes), lifted onto as is
 
 
 @dataclass
@@ -105,9 +106,11 @@ def lift_frame(inp: FrameInputs, seg_cfg: SegmentationConfig, plane_cfg: PlaneCo
         pixels = order[bounds[label] : bounds[label + 1]]
         if pixels.size == 0:
             continue
-        scale, shift = _plane_alignment(inp, pixels, match_label == label, plane_cfg, align_cfg) if inp.refine else (inp.scale, inp.shift)
-        plane_depth = scale * inp.prior[pixels] + shift
-        plane = _accepted_plane(inp, pixels, plane_depth, plane_cfg)
+        plane = inp.consensus.get(label) if inp.consensus else None
+        if plane is None:
+            scale, shift = _plane_alignment(inp, pixels, match_label == label, plane_cfg, align_cfg) if inp.refine else (inp.scale, inp.shift)
+            plane_depth = scale * inp.prior[pixels] + shift
+            plane = accepted_plane(inp.rays[pixels], inp.normals[pixels], plane_depth, plane_cfg)
         if plane is None:
             lift.depth[pixels] = np.where(plane_depth > 0, plane_depth, np.nan)
             lift.rejected_planes += 1
@@ -143,16 +146,17 @@ def _moves_little(inp: FrameInputs, pixels: np.ndarray, fit: tuple[float, float]
     return abs(fit[0] * median + fit[1] - frame_depth) <= max_rel * abs(frame_depth)
 
 
-def _accepted_plane(inp: FrameInputs, pixels: np.ndarray, plane_depth: np.ndarray, cfg: PlaneConfig) -> Plane | None:
-    """The plane through a segment's aligned points, or None if the segment is not planar."""
-    positive = plane_depth > 0
+def accepted_plane(rays: np.ndarray, normals: np.ndarray, depth: np.ndarray, cfg: PlaneConfig) -> Plane | None:
+    """The plane (camera axes) through a segment's points, its pixels' rays [N, 3] (z = 1) at
+    aligned z-depths [N] (metres), or None if the segment is not planar; normals [N, 3]: its
+    unit prior normals."""
+    positive = depth > 0
     if positive.sum() < 3:
         return None
-    points = inp.rays[pixels[positive]] * plane_depth[positive, None]
-    plane = fit_plane(points)
-    if plane.rms_m > cfg.max_rms_fraction * float(np.median(plane_depth[positive])):
+    plane = fit_plane(rays[positive] * depth[positive, None])
+    if plane.rms_m > cfg.max_rms_fraction * float(np.median(depth[positive])):
         return None
-    cos = np.clip(inp.normals[pixels] @ plane.normal, -1.0, 1.0)
+    cos = np.clip(normals @ plane.normal, -1.0, 1.0)
     if np.degrees(np.median(np.arccos(cos))) > cfg.max_normal_angle_deg:
         return None
     return plane

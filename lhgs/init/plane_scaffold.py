@@ -24,8 +24,9 @@ from lhgs.errors import CaptureError
 from lhgs.geometry.convention import backproject_zdepth, normals_gl_to_cv
 from lhgs.init.base import InitResult
 from lhgs.init.depth_alignment import AlignmentConfig, fit_l1_shift, is_singular
-from lhgs.init.global_alignment import FrameView, GlobalAlignmentConfig, align_frames
+from lhgs.init.global_alignment import FrameView, GlobalAlignment, GlobalAlignmentConfig, align_frames
 from lhgs.init.planar_shift import ShiftConfig, fit_planar_shift
+from lhgs.init.plane_consensus import Consensus, ConsensusConfig, SegmentedFrame, plane_consensus
 from lhgs.init.plane_lifting import FrameInputs, FrameLift, Matches, PlaneConfig, lift_frame
 from lhgs.init.plane_segmentation import SegmentationConfig, segment_planes
 from lhgs.init.scaffold_points import ScaffoldPoints
@@ -42,6 +43,12 @@ class PlaneScaffold:
     planar_shift: ShiftConfig = field(default_factory=ShiftConfig)
     segmentation: SegmentationConfig = field(default_factory=SegmentationConfig)
     planes: PlaneConfig = field(default_factory=PlaneConfig)
+    consensus: ConsensusConfig = field(default_factory=ConsensusConfig)
+    # True lifts each segment onto its multi-view consensus plane (lhgs.init.plane_consensus, an
+    # extension of the paper's step 3: each frame's prior warp averaged over the frames that see
+    # a plane) and realigns frames to those planes; False: the paper-literal per-frame planes,
+    # refined against the scaffold (Eq. 2), for ablations.
+    plane_consensus: bool = True
     # False skips segmentation and plane fitting: per-frame aligned depth only (the
     # "w/o plane scaffold" ablation).
     use_planes: bool = True
@@ -77,6 +84,10 @@ class PlaneScaffold:
             stats.warnings.append("no normal prior in the capture: planes are skipped")
         frames = [self._prepare(capture, i, use_planes, stats) for i in indices]
         solved = align_frames([f.view for f in frames], self.global_alignment)
+        consensus = self._consensus(frames, solved) if use_planes and self.plane_consensus else None
+        if consensus is not None:
+            solved.scale, solved.shift = consensus.scale, consensus.shift
+            stats.consensus_planes, stats.consensus_observations = consensus.physical_planes, consensus.observations
         points = ScaffoldPoints()
         scale, shift = 1.0, 0.0
         for k, (i, frame) in enumerate(zip(indices, frames)):
@@ -99,7 +110,8 @@ class PlaneScaffold:
             stats.frame_shift.append(shift)
             valid = frame.positive & (scale * frame.prior + shift > 0)
             normals = frame.normals if use_planes else np.zeros_like(frame.rays)
-            inputs = FrameInputs(frame.prior, valid, normals, frame.rays, matches, scale, shift, frame.labels, refine)
+            planes = consensus.planes[k] if consensus is not None else None  # empty for frames it left out
+            inputs = FrameInputs(frame.prior, valid, normals, frame.rays, matches, scale, shift, frame.labels, refine, planes)
             lift = lift_frame(inputs, self.segmentation, self.planes, self.alignment, use_planes)
             stats.add(lift)
             new = self._newly_observed(lift.depth, fill_gaps(proj.depth).ravel())
@@ -138,6 +150,15 @@ class PlaneScaffold:
             planar = fit.shift if fit.conditioned else planar
         view = FrameView(np.where(positive, prior, 0.0).reshape(intr.height, intr.width), intr.K(), frame.viewmat, planar, bool(positive.any()))
         return _Frame(prior, positive, rays, normals, labels, view, singular)
+
+    def _consensus(self, frames: list["_Frame"], solved: GlobalAlignment) -> Consensus:
+        """The multi-view planes of the frames the global alignment placed (singular frames but
+        the first excluded: their scale is not theirs), and every frame's realigned scale and shift."""
+        usable = solved.constrained & ~np.array([k > 0 and f.singular for k, f in enumerate(frames)])
+        segmented = [SegmentedFrame(np.where(f.positive, f.prior, 0.0), f.rays, f.normals, f.labels, f.view.viewmat) for f in frames]
+        found = plane_consensus(segmented, np.where(usable, solved.scale, np.nan), solved.shift, self.consensus, self.planes, self.alignment)
+        found.scale, found.shift = np.where(usable, found.scale, solved.scale), np.where(usable, found.shift, solved.shift)
+        return found
 
     def _overlap_agrees(self, matches: Matches, scale: float, shift: float) -> bool:
         """Whether the scaffold's depths where the frame overlaps it agree with the frame's global
@@ -200,6 +221,8 @@ class _ScaffoldStats:
     rejected_planes: int = 0
     tiny_segments: int = 0
     grazing_pixels: int = 0
+    consensus_planes: int = 0  # physical planes seen by two or more frames
+    consensus_observations: int = 0  # (frame, segment) planes that took part
     nonpositive_prior_pixels: int = 0
     points_before_downsample: int = 0
     voxel_size_m: float | None = None
