@@ -2,7 +2,9 @@
 init, with accuracy and completeness in ``extra_info``.
 
     pytest benchmarks/bench_init.py --benchmark-only [-k plane_scaffold]
-    python benchmarks/bench_init.py [INIT ...]      # a Markdown table of the quality figures
+    python benchmarks/bench_init.py [--ideal] [INIT ...]  # a Markdown table of the quality figures
+
+``--ideal`` uses ``SynthConfig.ideal()`` (exact priors, no drift) in scenes of their own.
 
 Every registered init entry is benchmarked, so entries added later join without edits.
 Scenes are generated once into ``$LHGS_BENCH_SCENES`` (default: a temporary folder).
@@ -27,25 +29,27 @@ SCENE_NAMES = tuple(SCENES)
 INIT_NAMES = tuple(sorted(entries("init")))
 
 
-def scene_root() -> Path:
+def scene_root(ideal: bool = False) -> Path:
     root = os.environ.get("LHGS_BENCH_SCENES")
-    return Path(root) if root else Path(tempfile.gettempdir()) / "lhgs_bench_scenes"
+    base = Path(root) if root else Path(tempfile.gettempdir()) / "lhgs_bench_scenes"
+    return base / "ideal" if ideal else base
 
 
-def load_scene(name: str) -> Capture:
-    folder = scene_root() / name
+def load_scene(name: str, ideal: bool = False) -> Capture:
+    folder = scene_root(ideal) / name
     if not (folder / "transforms.json").is_file():
-        generate(name, scene_root(), SynthConfig())
+        generate(name, scene_root(ideal), SynthConfig.ideal() if ideal else SynthConfig())
     return Capture.load(folder)
 
 
-def evaluate(init: str, scene: str) -> dict:
+def evaluate(init: str, scene: str, ideal: bool = False) -> dict:
     """Run one init on one scene and score it: the figures of docs/parts/benchmarks_init.md."""
-    capture = load_scene(scene)
+    capture = load_scene(scene, ideal)
     start = time.perf_counter()
     result = entries("init")[init]().run(capture)
     elapsed = time.perf_counter() - start
-    return {"init": init, "scene": scene, **init_quality(capture, result, time_s=elapsed).to_dict()}
+    quality = init_quality(capture, result, time_s=elapsed).to_dict()
+    return {"init": init, "scene": scene, **quality, "metric_scale": result.stats.get("metric_scale")}
 
 
 @pytest.mark.parametrize("scene", SCENE_NAMES)
@@ -58,7 +62,7 @@ def test_init(benchmark, init: str, scene: str) -> None:
 
 
 def markdown_table(rows: list[dict]) -> str:
-    cols = ["init", "scene", "points", "time_s", "accuracy_median_m", "completeness_5cm", "accuracy_gauge_median_m", "accuracy_gauge_p90_m", "completeness_gauge_2cm", "completeness_gauge_5cm", "gauge_scale"]
+    cols = ["init", "scene", "points", "time_s", "accuracy_median_m", "completeness_5cm", "accuracy_gauge_median_m", "accuracy_gauge_p90_m", "completeness_gauge_2cm", "completeness_gauge_5cm", "gauge_scale", "metric_scale"]
     fmt = lambda v: "-" if v is None else f"{v:.4g}" if isinstance(v, float) else str(v)  # noqa: E731
     lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
     lines += ["| " + " | ".join(fmt(r.get(c)) for c in cols) + " |" for r in rows]
@@ -66,5 +70,6 @@ def markdown_table(rows: list[dict]) -> str:
 
 
 if __name__ == "__main__":
-    names = sys.argv[1:] or list(INIT_NAMES)
-    print(markdown_table([evaluate(i, s) for i in names for s in SCENE_NAMES]))
+    ideal = "--ideal" in sys.argv[1:]
+    names = [a for a in sys.argv[1:] if a != "--ideal"] or list(INIT_NAMES)
+    print(markdown_table([evaluate(i, s, ideal) for i in names for s in SCENE_NAMES]))

@@ -42,8 +42,10 @@ def warped_room(tmp_path_factory):
 
 
 def test_consensus_averages_out_per_frame_warps(warped_room):
-    consensus = PlaneScaffold().run(warped_room)
-    literal = PlaneScaffold(plane_consensus=False).run(warped_room)
+    # Frame 0's exact prior sets the scale in both runs (no metric search), so that the wall
+    # offsets measure the consensus alone, not how well the parallax fixes the global scale.
+    consensus = PlaneScaffold(metric_scale=False).run(warped_room)
+    literal = PlaneScaffold(plane_consensus=False, metric_scale=False).run(warped_room)
     assert consensus.stats["consensus_planes"] >= 4  # the four walls at least, seen by many frames
     with_consensus, per_frame = _wall_offset_errors(consensus), _wall_offset_errors(literal)
     # A 2 % warp at the box's 1.5-2 m is 3-4 cm; averaged over the frames it is a fraction of that.

@@ -71,7 +71,7 @@ class GlobalAlignment:
 
 
 @dataclass
-class _PairRows:
+class PairRows:
     i: int
     j: int
     q: np.ndarray  # [N] z component of frame i's rays rotated into frame j
@@ -80,21 +80,22 @@ class _PairRows:
     tz: float  # z component of the relative translation, metres
 
 
-def align_frames(views: list[FrameView], cfg: GlobalAlignmentConfig) -> GlobalAlignment:
-    """Per-frame scale and shift of ``views`` (capture order, frame 0 the reference)."""
+def align_frames(views: list[FrameView], cfg: GlobalAlignmentConfig, reference_scale: float = 1.0) -> GlobalAlignment:
+    """Per-frame scale and shift of ``views`` (capture order), frame 0's scale fixed at
+    ``reference_scale`` (1: its prior sets the scale; lhgs.init.metric_scale searches it)."""
     count = len(views)
     medians = np.array([np.median(v.prior[v.prior > 0]) if (v.prior > 0).any() else np.nan for v in views])
-    log_scale = np.log(medians[0] / medians)  # start: similar depth in every view
+    log_scale = np.log(reference_scale * medians[0] / medians)  # start: similar depth in every view
     # Shifts: each frame's own planarity estimate (none: no shift); pairs fix shifts only
     # relative to each other, not one common to all frames.
     shift = np.nan_to_num(np.array([v.planar_shift for v in views]))
-    candidates = [(i, j) for i, j in _candidate_pairs(views, cfg.max_pair_angle_fov) if views[i].usable and views[j].usable]
+    candidates = [(i, j) for i, j in candidate_pairs(views, cfg.max_pair_angle_fov) if views[i].usable and views[j].usable]
     constrained = np.zeros(count, bool)
     constrained[0] = True
-    rows: list[_PairRows] = []
+    rows: list[PairRows] = []
     for gate in cfg.gates_rel:
         scale = np.exp(log_scale)
-        rows = [r for i, j in candidates if (r := _pair_rows(views[i], views[j], i, j, scale, scale * shift, gate, cfg)) is not None]
+        rows = [r for i, j in candidates if (r := pair_rows(views[i], views[j], i, j, scale, scale * shift, gate, cfg)) is not None]
         constrained = _linked_to_first(count, rows)
         rows = [r for r in rows if constrained[r.i] and constrained[r.j]]
         if len(rows) == 0:
@@ -104,7 +105,7 @@ def align_frames(views: list[FrameView], cfg: GlobalAlignmentConfig) -> GlobalAl
     return GlobalAlignment(scale, np.where(constrained, scale * shift, np.nan), constrained, len(rows))
 
 
-def _candidate_pairs(views: list[FrameView], max_angle_fov: float) -> list[tuple[int, int]]:
+def candidate_pairs(views: list[FrameView], max_angle_fov: float) -> list[tuple[int, int]]:
     """Frame pairs (i < j) whose optical axes are within ``max_angle_fov`` horizontal fields of view."""
     axes = np.stack([v.viewmat[2, :3] for v in views])  # camera z axes in world coordinates
     fov = 2.0 * np.arctan(0.5 * views[0].prior.shape[1] / views[0].K[0, 0])
@@ -113,7 +114,7 @@ def _candidate_pairs(views: list[FrameView], max_angle_fov: float) -> list[tuple
     return list(zip(i.tolist(), j.tolist()))
 
 
-def _pair_rows(a: FrameView, b: FrameView, i: int, j: int, scale: np.ndarray, shift: np.ndarray, gate: float, cfg: GlobalAlignmentConfig) -> _PairRows | None:
+def pair_rows(a: FrameView, b: FrameView, i: int, j: int, scale: np.ndarray, shift: np.ndarray, gate: float, cfg: GlobalAlignmentConfig) -> PairRows | None:
     """The residual data of pair (i, j): frame i's sampled pixels that frame j sees consistently
     under the current scales and shifts [F] (depth = scale * prior + shift)."""
     if not (np.isfinite(scale[i]) and np.isfinite(scale[j])):
@@ -145,10 +146,10 @@ def _pair_rows(a: FrameView, b: FrameView, i: int, j: int, scale: np.ndarray, sh
         ok &= np.abs(cam[:, 2] - z_j) <= gate * z_j
     if ok.sum() < max(cfg.min_pair_fraction * d_i.size, 8):
         return None
-    return _PairRows(i, j, rotated[ok, 2], d_i[ok], d_j[ok], float(trans[2]))
+    return PairRows(i, j, rotated[ok, 2], d_i[ok], d_j[ok], float(trans[2]))
 
 
-def _linked_to_first(count: int, rows: list[_PairRows]) -> np.ndarray:
+def _linked_to_first(count: int, rows: list[PairRows]) -> np.ndarray:
     """[F] bool: frames connected to frame 0 through pairs (a flood fill over the pair graph)."""
     linked = np.zeros(count, bool)
     linked[0] = True
@@ -162,9 +163,9 @@ def _linked_to_first(count: int, rows: list[_PairRows]) -> np.ndarray:
     return linked
 
 
-def _solve_log_scales(rows: list[_PairRows], count: int, constrained: np.ndarray, log_scale: np.ndarray, shift: np.ndarray) -> np.ndarray:
+def _solve_log_scales(rows: list[PairRows], count: int, constrained: np.ndarray, log_scale: np.ndarray, shift: np.ndarray) -> np.ndarray:
     """Log scales [F] from each pair's median log depth ratio at the current shifts: the linear
-    least squares over log alpha (log alpha_0 = 0) of  log alpha_j - log alpha_i = median ratio."""
+    least squares over log alpha (log alpha_0 kept) of  log alpha_j - log alpha_i = median ratio."""
     x = np.stack([log_scale, shift], axis=1).ravel()
     free = np.flatnonzero(constrained)[1:]
     column = np.full(count, -1)
@@ -172,19 +173,19 @@ def _solve_log_scales(rows: list[_PairRows], count: int, constrained: np.ndarray
     design = np.zeros((len(rows), free.size))
     target = np.zeros(len(rows))
     for k, r in enumerate(rows):
-        residual = _log_ratios(r, x)
+        residual = log_ratios(r, x)
         target[k] = np.nanmedian(residual) - x[2 * r.i] + x[2 * r.j]  # the ratio without the current scales
-        if column[r.j] >= 0:
-            design[k, column[r.j]] += 1.0
-        if column[r.i] >= 0:
-            design[k, column[r.i]] -= 1.0
+        for frame, sign in ((r.j, 1.0), (r.i, -1.0)):
+            if column[frame] >= 0:
+                design[k, column[frame]] += sign
+            elif frame == 0:
+                target[k] -= sign * log_scale[0]  # the fixed reference moves to the known side
     out = log_scale.copy()
-    out[0] = 0.0
     out[free] = np.linalg.lstsq(design, target, rcond=None)[0]
     return out
 
 
-def _log_ratios(r: _PairRows, x: np.ndarray) -> np.ndarray:
+def log_ratios(r: PairRows, x: np.ndarray) -> np.ndarray:
     """Log depth ratios [N] of pair ``r`` at x = (log alpha_t, b_t) interleaved [2F]."""
     alpha_i, b_i, alpha_j, b_j = np.exp(x[2 * r.i]), x[2 * r.i + 1], np.exp(x[2 * r.j]), x[2 * r.j + 1]
     with np.errstate(invalid="ignore", divide="ignore"):

@@ -25,6 +25,7 @@ from lhgs.geometry.convention import backproject_zdepth, normals_gl_to_cv
 from lhgs.init.base import InitResult
 from lhgs.init.depth_alignment import AlignmentConfig, fit_l1_shift, is_singular
 from lhgs.init.global_alignment import FrameView, GlobalAlignment, GlobalAlignmentConfig, align_frames
+from lhgs.init.metric_scale import MetricScaleConfig, estimate_metric_scale
 from lhgs.init.planar_shift import ShiftConfig, fit_planar_shift
 from lhgs.init.plane_consensus import Consensus, ConsensusConfig, SegmentedFrame, plane_consensus
 from lhgs.init.plane_lifting import FrameInputs, FrameLift, Matches, PlaneConfig, lift_frame
@@ -44,6 +45,12 @@ class PlaneScaffold:
     segmentation: SegmentationConfig = field(default_factory=SegmentationConfig)
     planes: PlaneConfig = field(default_factory=PlaneConfig)
     consensus: ConsensusConfig = field(default_factory=ConsensusConfig)
+    metric: MetricScaleConfig = field(default_factory=MetricScaleConfig)
+    # True searches the one global depth scale that makes the aligned frames agree with the
+    # metric device poses (lhgs.init.metric_scale): with a relative prior frame 0's scale is
+    # arbitrary and the parallax is then inconsistent across every pair. False: frame 0's prior
+    # sets the scale (the paper's step 0; right for a metric prior).
+    metric_scale: bool = True
     # True lifts each segment onto its multi-view consensus plane (lhgs.init.plane_consensus, an
     # extension of the paper's step 3: each frame's prior warp averaged over the frames that see
     # a plane) and realigns frames to those planes; False: the paper-literal per-frame planes,
@@ -83,7 +90,7 @@ class PlaneScaffold:
         if self.use_planes and not use_planes:
             stats.warnings.append("no normal prior in the capture: planes are skipped")
         frames = [self._prepare(capture, i, use_planes, stats) for i in indices]
-        solved = align_frames([f.view for f in frames], self.global_alignment)
+        solved = self._align([f.view for f in frames], stats)
         consensus = self._consensus(frames, solved) if use_planes and self.plane_consensus else None
         if consensus is not None:
             solved.scale, solved.shift = consensus.scale, consensus.shift
@@ -150,6 +157,14 @@ class PlaneScaffold:
             planar = fit.shift if fit.conditioned else planar
         view = FrameView(np.where(positive, prior, 0.0).reshape(intr.height, intr.width), intr.K(), frame.viewmat, planar, bool(positive.any()))
         return _Frame(prior, positive, rays, normals, labels, view, singular)
+
+    def _align(self, views: list[FrameView], stats: "_ScaffoldStats") -> GlobalAlignment:
+        """Every frame's global scale and shift, at the metric scale when ``metric_scale``."""
+        if not self.metric_scale:
+            return align_frames(views, self.global_alignment)
+        found = estimate_metric_scale(views, self.global_alignment, self.metric)
+        stats.metric_scale, stats.metric_inconsistency = found.scale, found.inconsistency
+        return found.alignment
 
     def _consensus(self, frames: list["_Frame"], solved: GlobalAlignment) -> Consensus:
         """The multi-view planes of the frames the global alignment placed (singular frames but
@@ -224,6 +239,8 @@ class _ScaffoldStats:
     consensus_planes: int = 0  # physical planes seen by two or more frames
     consensus_observations: int = 0  # (frame, segment) planes that took part
     nonpositive_prior_pixels: int = 0
+    metric_scale: float = 1.0  # the global depth factor found (1: frame 0's prior scale kept)
+    metric_inconsistency: float | None = None  # its mean capped |log depth ratio| over pairs
     points_before_downsample: int = 0
     voxel_size_m: float | None = None
     mode: str = "planes"

@@ -1,0 +1,119 @@
+"""The metric scale of the scaffold from the lighthouse parallax.
+
+With a relative depth prior, frame 0's prior fixes the scaffold's scale (PAPER_FACTS §1 step 0)
+only up to its unknown factor, while the device poses are metric. At a wrong global depth scale
+s the metric camera offsets (0.2-0.3 m of the sweep's radius) are too large or too small for the
+scene, and every overlapping pair sees a parallax inconsistency of about (1 - s_true / s) times
+its baseline over the depth; it varies across the image, so no per-frame scale or shift absorbs
+it. The scale is found as the reference scale alpha_0 whose global alignment
+(lhgs.init.global_alignment, re-solved at every candidate) leaves the smallest robust multi-view
+depth inconsistency: a profile search over one parameter, a coarse grid in log scale and then a
+golden-section refinement around its best point.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from lhgs.init.global_alignment import FrameView, GlobalAlignment, GlobalAlignmentConfig, align_frames, candidate_pairs, log_ratios, pair_rows
+
+_GOLDEN = (np.sqrt(5.0) - 1.0) / 2.0
+
+
+@dataclass(frozen=True)
+class MetricScaleConfig:
+    # Searched range of the global depth scale: the generator's prior scales span 0.5-2, a real
+    # relative prior (unit-free) a few times more; beyond it the parallax is many pixels off.
+    min_scale: float = 0.2
+    max_scale: float = 5.0
+    # Coarse log-spaced grid over the range: 9 points are steps of a factor 1.5, enough to
+    # bracket the one minimum of the profile (it is smooth and shallow, see decisions_init.md).
+    grid_points: int = 9
+    # Golden-section steps inside the two grid steps around the best grid point: 10 shrink the
+    # bracket (a factor 2.25) to 1 % of it, below the 5-10 % the parallax can resolve.
+    refine_steps: int = 10
+    # A pixel's |log depth ratio| counts at most this much: beyond 10 % it is an occlusion or
+    # another surface, not a scale error, and must not steer the search.
+    residual_cap: float = 0.1
+    # Relative depth gate of the pairs' pixels: co-visibility only, so that the pixel set does
+    # not shrink with the inconsistency the search measures.
+    covisibility_gate_rel: float = 10.0
+    # The found scale replaces frame 0's only when it lowers the inconsistency by at least this
+    # (mean |log ratio|, 0.1 % of depth): pairs that see one plane each absorb any scale into
+    # their per-frame scales (the profile is flat to the sampling noise of about 1e-4 on the
+    # exact box room), and a flat profile's minimum is noise. Real scenes gain about 1e-2.
+    min_gain: float = 1e-3
+
+    def validate(self) -> None:
+        if not 0 < self.min_scale < self.max_scale:
+            raise ValueError(f"scale range ({self.min_scale}, {self.max_scale}): need 0 < min_scale < max_scale")
+        if self.grid_points < 3 or self.refine_steps < 0:
+            raise ValueError("grid_points must be >= 3 and refine_steps >= 0")
+        if self.residual_cap <= 0 or self.covisibility_gate_rel <= 0 or self.min_gain < 0:
+            raise ValueError("residual_cap and covisibility_gate_rel must be positive, min_gain >= 0")
+
+
+@dataclass
+class MetricScale:
+    scale: float  # the global depth factor found (1: frame 0's prior kept, metric or unobservable)
+    alignment: GlobalAlignment  # the global alignment at that scale
+    inconsistency: float  # mean capped |log depth ratio| over the pairs at that scale
+    pairs: int  # the frame pairs the inconsistency is taken over
+
+
+def estimate_metric_scale(views: list[FrameView], align_cfg: GlobalAlignmentConfig, cfg: MetricScaleConfig) -> MetricScale:
+    """The reference scale of ``views`` (capture order) that best agrees with the metric poses."""
+    start = align_frames(views, align_cfg)
+    # One fixed pair set, those consistent at frame 0's own scale: a pair lost or gained at
+    # another scale would make the profile jump.
+    pairs = [(i, j) for i, j in candidate_pairs(views, align_cfg.max_pair_angle_fov) if start.constrained[i] and start.constrained[j] and pair_rows(views[i], views[j], i, j, start.scale, start.shift, align_cfg.gates_rel[-1], align_cfg) is not None]
+    if not pairs:
+        return MetricScale(1.0, start, float("nan"), 0)
+    cache: dict[float, tuple[float, GlobalAlignment]] = {}
+
+    def profile(log_s: float) -> float:
+        if log_s not in cache:
+            solved = align_frames(views, align_cfg, float(np.exp(log_s)))
+            cache[log_s] = (_inconsistency(views, pairs, solved, align_cfg, cfg), solved)
+        return cache[log_s][0]
+
+    grid = np.linspace(np.log(cfg.min_scale), np.log(cfg.max_scale), cfg.grid_points)
+    best = int(np.argmin([profile(v) for v in grid]))
+    low, high = grid[max(best - 1, 0)], grid[min(best + 1, grid.size - 1)]
+    log_s = _golden_section(profile, low, high, cfg.refine_steps)
+    log_s = min([log_s, grid[best]], key=profile)  # the refinement never ends worse than the grid
+    value, solved = cache[log_s]
+    at_frame0 = _inconsistency(views, pairs, start, align_cfg, cfg)
+    if at_frame0 - value < cfg.min_gain:
+        return MetricScale(1.0, start, at_frame0, len(pairs))  # unobservable: frame 0's scale stands
+    return MetricScale(float(np.exp(log_s)), solved, value, len(pairs))
+
+
+def _inconsistency(views: list[FrameView], pairs: list[tuple[int, int]], solved: GlobalAlignment, align_cfg: GlobalAlignmentConfig, cfg: MetricScaleConfig) -> float:
+    """Mean over ``pairs`` of the pair's mean capped |log depth ratio| under ``solved``; a pair
+    left without co-visible pixels (or a frame left unlinked) counts as fully inconsistent."""
+    x = np.stack([np.log(solved.scale), solved.shift / solved.scale], axis=1).ravel()  # [2F] (log alpha, b)
+    costs = []
+    for i, j in pairs:
+        rows = pair_rows(views[i], views[j], i, j, solved.scale, solved.shift, cfg.covisibility_gate_rel, align_cfg)
+        if rows is None:
+            costs.append(cfg.residual_cap)
+            continue
+        residual = np.abs(log_ratios(rows, x))
+        costs.append(float(np.mean(np.minimum(np.nan_to_num(residual, nan=cfg.residual_cap), cfg.residual_cap))))
+    return float(np.mean(costs))
+
+
+def _golden_section(f, low: float, high: float, steps: int) -> float:
+    """The minimiser of a unimodal ``f`` on [low, high] to within (0.618 ** steps) of the bracket."""
+    a, b = low + (1 - _GOLDEN) * (high - low), low + _GOLDEN * (high - low)
+    for _ in range(steps):
+        if f(a) <= f(b):
+            high, b = b, a
+            a = low + (1 - _GOLDEN) * (high - low)
+        else:
+            low, a = a, b
+            b = low + _GOLDEN * (high - low)
+    return a if f(a) <= f(b) else b
