@@ -5,7 +5,9 @@ vectorised PyTorch rasterizer (peer (b), ``peers/torch_tiles.py``), all in one s
 
 Stages: "raster_*" time the raster step alone on fixed projected inputs; "full_*" time
 ``lhgs.render.rasterize`` from 3D parameters (projection, binning, raster, and backward
-through all of it). The slow peers are skipped on the large workloads (their padded
+through all of it; backend "cpu" compiles all three); "projection_fwd_bwd" times the
+compiled pinhole projection against its torch twin (resolution barely matters to it, so
+only at 160x120). The slow peers are skipped on the large workloads (their padded
 [tiles, pixels, K] tensors need GBs and each call takes many seconds); the table shows
 those cells as "skipped".
 """
@@ -16,12 +18,15 @@ import functools
 
 import pytest
 import torch
-
-from lhgs.render.api import rasterize
-from lhgs.render.cpu import count_reference_evaluations, rasterize_to_pixels_cpu
-from lhgs.render.raster_torch import rasterize_to_pixels_torch
 from peers import torch_tiles
 from render_workloads import Workload, make_scene
+
+from lhgs.render.api import rasterize
+from lhgs.render.covariance import covariance_3d, quat_to_rotmat
+from lhgs.render.cpu import count_reference_evaluations, rasterize_to_pixels_cpu
+from lhgs.render.cpu_projection import project_pinhole_cpu
+from lhgs.render.projection import project_pinhole, world_to_camera
+from lhgs.render.raster_torch import rasterize_to_pixels_torch
 
 WORKLOADS = [
     Workload(dist, n, w, h)
@@ -125,6 +130,30 @@ def test_full(benchmark, render_report, work, backward, impl):
         pytest.skip("peer (b) skipped on large workloads (GBs of padded tensors)")
     measure(benchmark, render_report, work, "full_fwd_bwd" if backward else "full_fwd", impl,
             full_call(work, impl, backward))
+
+
+def projection_call(work: Workload, impl: str):
+    """Projection forward and backward of a loss on every output, as the full path needs it."""
+    s = scene(work)
+    means, quats, scales, opacities = (t.detach().clone().requires_grad_(True)
+                                       for t in (s.means, s.quats, s.scales, s.opacities))
+    settings = (work.width, work.height, 0.01, 1e10, 0.3, False)  # rasterize's defaults
+
+    def run():
+        if impl == "cpu":
+            proj = project_pinhole_cpu(means, quats, scales, opacities, s.viewmats, s.Ks, *settings)
+        else:
+            means_c, covars_c = world_to_camera(means, covariance_3d(quat_to_rotmat(quats), scales), s.viewmats)
+            proj = project_pinhole(means_c, covars_c, opacities, s.Ks, *settings)
+        (proj.means2d.sum() + proj.conics.sum() + proj.depths.sum() + proj.opacities.sum()).backward()
+
+    return run
+
+
+@pytest.mark.parametrize("work", [w for w in WORKLOADS if (w.width, w.height) == (160, 120)], ids=ids)
+@pytest.mark.parametrize("impl", ["cpu", "twin"])
+def test_projection(benchmark, render_report, work, impl):
+    measure(benchmark, render_report, work, "projection_fwd_bwd", impl, projection_call(work, impl))
 
 
 def test_fp32_matmul_peak(benchmark, render_report):

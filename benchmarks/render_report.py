@@ -49,8 +49,9 @@ class RenderReport:
 
     def markdown(self) -> str:
         labels = sorted({k[0] for k in self.seconds}, key=_label_order)
-        head = ("| workload | raster fwd ms | raster fwd+bwd ms | full fwd ms | full fwd+bwd ms | ref. evals | "
-                "G evals/s (fwd) | x twin (raster fwd+bwd) | x peer (full fwd+bwd) | % fp32 peak (raster fwd+bwd) |")
+        head = ("| workload | raster fwd ms | raster fwd+bwd ms | full fwd ms | full fwd+bwd ms | proj fwd+bwd ms | "
+                "ref. evals | G evals/s (fwd) | x twin (raster fwd+bwd) | x twin (proj fwd+bwd) | "
+                "x peer (full fwd+bwd) | % fp32 peak (raster fwd+bwd) |")
         lines = [head, "|" + "---|" * (head.count("|") - 1)]
         for label in labels:
             fwd = self.seconds.get((label, "raster_fwd", "cpu"))
@@ -59,8 +60,10 @@ class RenderReport:
             cells = [
                 label, _fmt(self._ms(label, "raster_fwd", "cpu")), _fmt(self._ms(label, "raster_fwd_bwd", "cpu")),
                 _fmt(self._ms(label, "full_fwd", "cpu")), _fmt(self._ms(label, "full_fwd_bwd", "cpu")),
+                _fmt(self._ms(label, "projection_fwd_bwd", "cpu"), 2),
                 f"{self.evaluations.get(label, 0):,}", _fmt(rate, 2),
-                _fmt(self._ratio(label, "raster_fwd_bwd", "twin")), _fmt(self._ratio(label, "full_fwd_bwd", "peer")),
+                _fmt(self._ratio(label, "raster_fwd_bwd", "twin")), _fmt(self._ratio(label, "projection_fwd_bwd", "twin")),
+                _fmt(self._ratio(label, "full_fwd_bwd", "peer")),
                 _fmt(None if frac is None else 100 * frac, 1),
             ]
             lines.append("| " + " | ".join(cells) + " |")

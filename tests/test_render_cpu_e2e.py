@@ -1,7 +1,8 @@
 """End to end through ``lhgs.render.rasterize``: backend "cpu" against backend "torch" (the twin).
 
-Both backends share the projection, so any difference comes from the raster kernel;
-gradients flow back to the 3D parameters and the camera poses through torch autograd.
+Backend "cpu" runs the compiled raster kernel and tile binning, and for pinhole cameras
+the compiled projection too; backend "torch" runs their torch twins. Gradients flow back
+to the 3D parameters and the camera poses.
 """
 
 from __future__ import annotations

@@ -1,10 +1,13 @@
 """The renderer's one entry point, ``rasterize``, with gsplat's ``rasterization`` conventions.
 
 Flow: validate -> view-dependent colours (SH) and optional camera-frame normals -> one
-projection (pinhole or equirect, torch, differentiable) -> one feature tensor
+projection (pinhole or equirect, differentiable) -> one feature tensor
 [colour | normal | depth] -> tile binning -> one raster pass on the chosen backend ->
-split into the image, the depth channel and the normal map. With backend "gsplat" and a
-pinhole camera, projection and raster are gsplat's own fused CUDA path instead.
+split into the image, the depth channel and the normal map. Projection and binning are
+torch, except on backend "cpu": it bins with compiled code and projects pinhole cameras
+with the compiled twin of the torch projection (same numerics; torch again when ``Ks``
+needs a gradient). With backend "gsplat" and a pinhole camera, projection and raster are gsplat's own fused
+CUDA path instead.
 """
 
 from __future__ import annotations
@@ -16,13 +19,21 @@ from torch import Tensor
 from lhgs.render import equirect
 from lhgs.render.backends import rasterizer, resolve_backend
 from lhgs.render.covariance import covariance_3d, quat_to_rotmat
+from lhgs.render.cpu_projection import project_pinhole_cpu
+from lhgs.render.cpu_tiles import isect_tiles_cpu
 from lhgs.render.features import FeatureLayout, compose_features, split_features
+from lhgs.render.footprint import Projected
 from lhgs.render.normals import camera_centres, camera_normals
 from lhgs.render.projection import project_pinhole, world_to_camera
 from lhgs.render.sh import sh_to_rgb
 from lhgs.render.tiles import TILE_SIZE, isect_offset_encode, isect_tiles, tile_grid
 from lhgs.render.validation import (
-    BACKENDS, CAMERA_MODELS, RASTERIZE_MODES, RENDER_MODES, check_inputs, check_option,
+    BACKENDS,
+    CAMERA_MODELS,
+    RASTERIZE_MODES,
+    RENDER_MODES,
+    check_inputs,
+    check_option,
 )
 
 
@@ -63,7 +74,9 @@ def rasterize(
     check_inputs(means, quats, scales, opacities, colors, viewmats, Ks, width, height, sh_degree, backgrounds)
     backend = resolve_backend(backend, means.device)
 
-    rotmats = quat_to_rotmat(quats)  # [N, 3, 3]
+    compiled = backend == "cpu" and camera_model == "pinhole" and not Ks.requires_grad
+    # The compiled projection builds its own rotations; torch's are only needed otherwise.
+    rotmats = quat_to_rotmat(quats) if render_normals or not compiled else None  # [N, 3, 3]
     rgb = _view_colors(colors, sh_degree, means, viewmats)  # [C, N, D]
     normals = camera_normals(rotmats, scales, means, viewmats) if render_normals else None
     layout = FeatureLayout.of(render_mode, rgb.shape[-1], render_normals)
@@ -73,12 +86,13 @@ def rasterize(
             backgrounds, near_plane, far_plane, eps2d, absgrad, rasterize_mode,
         )
 
-    means_c, covars_c = world_to_camera(means, covariance_3d(rotmats, scales), viewmats)
     antialiased = rasterize_mode == "antialiased"
-    if camera_model == "pinhole":
-        proj = project_pinhole(means_c, covars_c, opacities, Ks, width, height, near_plane, far_plane, eps2d, antialiased)
+    if compiled:
+        proj = project_pinhole_cpu(means, quats, scales, opacities, viewmats, Ks, width, height, near_plane, far_plane,
+                                   eps2d, antialiased)
     else:
-        proj = equirect.project_equirect(means_c, covars_c, opacities, width, height, near_plane, far_plane, eps2d, antialiased)
+        proj = _project_torch(means, rotmats, scales, opacities, viewmats, Ks, width, height, near_plane, far_plane,
+                              eps2d, antialiased, camera_model)
     features, bg = compose_features(layout, proj.depths, rgb, normals, proj.depths, backgrounds)
     if proj.means2d.requires_grad:
         proj.means2d.retain_grad()
@@ -88,10 +102,7 @@ def rasterize(
         raster_in, features = equirect.wrap_seam(proj, width), equirect.repeat_copies(features)
     tile_width, tile_height = tile_grid(width, height)
     C = viewmats.shape[0]
-    tiles_per_gauss, isect_ids, flatten_ids = isect_tiles(
-        raster_in.means2d, raster_in.radii, raster_in.depths, TILE_SIZE, tile_width, tile_height
-    )
-    isect_offsets = isect_offset_encode(isect_ids, C, tile_width, tile_height)
+    tiles_per_gauss, isect_ids, flatten_ids, isect_offsets = _bin_tiles(backend, raster_in, tile_width, tile_height)
     rendered, alphas = rasterizer(backend)(
         raster_in.means2d, raster_in.conics, features, raster_in.opacities, width, height, TILE_SIZE,
         isect_offsets, flatten_ids, bg, absgrad=absgrad,
@@ -108,6 +119,27 @@ def rasterize(
         "n_cameras": C, "tile_size": TILE_SIZE, "tile_width": tile_width, "tile_height": tile_height,
     }
     return image, alphas, _finish_meta(meta, proj.radii, normal_map, backend, camera_model)
+
+
+def _project_torch(
+    means, rotmats, scales, opacities, viewmats, Ks, width, height, near_plane, far_plane, eps2d, antialiased,
+    camera_model,
+) -> Projected:
+    """The torch projection (the twin of the compiled one; also differentiable in ``Ks``)."""
+    means_c, covars_c = world_to_camera(means, covariance_3d(rotmats, scales), viewmats)
+    if camera_model == "pinhole":
+        return project_pinhole(means_c, covars_c, opacities, Ks, width, height, near_plane, far_plane, eps2d, antialiased)
+    return equirect.project_equirect(means_c, covars_c, opacities, width, height, near_plane, far_plane, eps2d, antialiased)
+
+
+def _bin_tiles(backend: str, proj: Projected, tile_width: int, tile_height: int) -> tuple[Tensor, Tensor, Tensor, Tensor]:
+    """(tiles_per_gauss, isect_ids, flatten_ids, isect_offsets): compiled for backend "cpu", else torch."""
+    if backend == "cpu":
+        return isect_tiles_cpu(proj.means2d, proj.radii, proj.depths, TILE_SIZE, tile_width, tile_height)
+    tiles_per_gauss, isect_ids, flatten_ids = isect_tiles(proj.means2d, proj.radii, proj.depths, TILE_SIZE,
+                                                          tile_width, tile_height)
+    isect_offsets = isect_offset_encode(isect_ids, proj.radii.shape[0], tile_width, tile_height)
+    return tiles_per_gauss, isect_ids, flatten_ids, isect_offsets
 
 
 def _view_colors(colors: Tensor, sh_degree: int | None, means: Tensor, viewmats: Tensor) -> Tensor:

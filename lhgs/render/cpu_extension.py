@@ -1,4 +1,4 @@
-"""Builds and loads the compiled CPU rasterizer (``lhgs/render/csrc``) on first use.
+"""Builds and loads the compiled CPU renderer kernels (``lhgs/render/csrc``) on first use.
 
 The extension is compiled with ``-march=native``, so a build is only valid on CPUs with
 the same instruction set: the build name carries a hash of this CPU's model and feature
@@ -19,7 +19,10 @@ from types import ModuleType
 from lhgs.errors import LhgsError
 
 CSRC = Path(__file__).with_name("csrc")
-SOURCES = ("raster_common.cpp", "raster_fwd.cpp", "raster_bwd.cpp", "bindings.cpp")
+SOURCES = (
+    "raster_common.cpp", "raster_fwd.cpp", "raster_bwd.cpp", "projection_fwd.cpp", "projection_bwd.cpp",
+    "isect.cpp", "bindings.cpp",
+)
 # -O3 for loop vectorisation; -march=native for AVX2/AVX-512 lanes (see the decisions doc);
 # no -ffast-math: it would change the threshold comparisons the twin must agree with.
 CXX_FLAGS = ("-O3", "-march=native", "-fopenmp")
@@ -61,7 +64,7 @@ def build_dir() -> Path:
 
 @functools.cache
 def load() -> ModuleType:
-    """The compiled module (``rasterize_fwd``, ``rasterize_bwd``); compiles it when needed."""
+    """The compiled module (``rasterize_fwd/bwd``, ``project_fwd/bwd``, ``isect_tiles_cpu``); compiles it when needed."""
     cxx_compiler()
     from torch.utils.cpp_extension import load as load_extension
 

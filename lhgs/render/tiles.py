@@ -25,7 +25,7 @@ def tile_grid(width: int, height: int, tile_size: int = TILE_SIZE) -> tuple[int,
     return (width + tile_size - 1) // tile_size, (height + tile_size - 1) // tile_size
 
 
-def _id_bits(n_cameras: int, tile_width: int, tile_height: int) -> int:
+def id_bits(n_cameras: int, tile_width: int, tile_height: int) -> int:
     """Bits of the tile id; checks that camera and tile ids fit in the key's upper 32 bits."""
     tile_bits = (tile_width * tile_height).bit_length()
     camera_bits = n_cameras.bit_length()
@@ -74,7 +74,7 @@ def isect_tiles(
     """
     C, N = depths.shape
     device = means2d.device
-    tile_bits = _id_bits(C, tile_width, tile_height)
+    tile_bits = id_bits(C, tile_width, tile_height)
     lo, hi = tile_rectangles(means2d, radii, tile_size, tile_width, tile_height)
     extent = hi - lo  # [C, N, 2]
     alive = (radii > 0).all(dim=-1)
@@ -105,7 +105,7 @@ def isect_offset_encode(isect_ids: Tensor, n_cameras: int, tile_width: int, tile
     next offset after the last tile of the last camera is ``len(isect_ids)``.
     """
     n_tiles = tile_width * tile_height
-    tile_bits = _id_bits(n_cameras, tile_width, tile_height)
+    tile_bits = id_bits(n_cameras, tile_width, tile_height)
     upper = isect_ids >> 32
     linear = (upper >> tile_bits) * n_tiles + (upper & ((1 << tile_bits) - 1))
     slots = torch.arange(n_cameras * n_tiles, device=isect_ids.device, dtype=torch.int64)

@@ -35,10 +35,13 @@ def check_shape(name: str, t: Tensor, expected: Sequence[int | str]) -> None:
 def check_finite(name: str, t: Tensor) -> None:
     if not torch.is_floating_point(t):
         raise RenderInputError(name, f"expected a floating-point tensor, got {t.dtype}")
-    bad = ~torch.isfinite(t)
-    if bool(bad.any()):
-        kind = "NaN" if bool(torch.isnan(t).any()) else "Inf"
-        raise RenderInputError(name, f"contains {kind} ({int(bad.sum())} non-finite of {t.numel()} values)")
+    # One reduction on the fast path (NaN and Inf both survive abs + amax); counting is
+    # only for the error message.
+    if t.numel() == 0 or bool(torch.isfinite(t.abs().amax())):
+        return
+    kind = "NaN" if bool(torch.isnan(t).any()) else "Inf"
+    n_bad = int((~torch.isfinite(t)).sum())
+    raise RenderInputError(name, f"contains {kind} ({n_bad} non-finite of {t.numel()} values)")
 
 
 def check_option(name: str, value: object, allowed: Sequence[object]) -> None:

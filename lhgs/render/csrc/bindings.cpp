@@ -1,8 +1,14 @@
-// Python bindings of the CPU rasterizer; the autograd wrapper is lhgs/render/cpu.py.
+// Python bindings of the CPU renderer kernels; the autograd wrappers are
+// lhgs/render/cpu.py (raster), cpu_projection.py (projection) and cpu_tiles.py (binning).
+#include "isect.h"
+#include "projection.h"
 #include "raster_bwd.h"
 #include "raster_fwd.h"
 
 PYBIND11_MODULE(TORCH_EXTENSION_NAME, m) {
   m.def("rasterize_fwd", &lhgs::rasterize_fwd, "Tile rasterizer forward (float32, CPU)");
   m.def("rasterize_bwd", &lhgs::rasterize_bwd, "Tile rasterizer backward (float32, CPU)");
+  m.def("project_fwd", &lhgs::project_fwd, "Pinhole EWA projection forward (float32/float64, CPU)");
+  m.def("project_bwd", &lhgs::project_bwd, "Pinhole EWA projection backward (float32/float64, CPU)");
+  m.def("isect_tiles_cpu", &lhgs::isect_tiles_cpu, "Tile binning sorted by camera, tile, depth (CPU)");
 }
