@@ -13,11 +13,12 @@ golden-section refinement around its best point.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
-from lhgs.init.global_alignment import FrameView, GlobalAlignment, GlobalAlignmentConfig, align_frames, candidate_pairs, log_ratios, pair_rows
+from lhgs.init.global_alignment import FrameView, GlobalAlignment, GlobalAlignmentConfig, align_frames, pair_samples
+from lhgs.init.pair_samples import PairSamples
 
 _GOLDEN = (np.sqrt(5.0) - 1.0) / 2.0
 
@@ -34,6 +35,10 @@ class MetricScaleConfig:
     # Golden-section steps inside the two grid steps around the best grid point: 10 shrink the
     # bracket (a factor 2.25) to 1 % of it, below the 5-10 % the parallax can resolve.
     refine_steps: int = 10
+    # Pixel stride of the pairs' samples while searching (the alignment at the found scale uses
+    # the global alignment's own): 4, the alignment's, keeps the found scales; 8 (a quarter of
+    # the cost) moved studio's by 6 % (benchmarks_init.md), too coarse for the shallow profile.
+    search_pixel_stride: int = 4
     # A pixel's |log depth ratio| counts at most this much: beyond 10 % it is an occlusion or
     # another surface, not a scale error, and must not steer the search.
     residual_cap: float = 0.1
@@ -49,8 +54,8 @@ class MetricScaleConfig:
     def validate(self) -> None:
         if not 0 < self.min_scale < self.max_scale:
             raise ValueError(f"scale range ({self.min_scale}, {self.max_scale}): need 0 < min_scale < max_scale")
-        if self.grid_points < 3 or self.refine_steps < 0:
-            raise ValueError("grid_points must be >= 3 and refine_steps >= 0")
+        if self.grid_points < 3 or self.refine_steps < 0 or self.search_pixel_stride < 1:
+            raise ValueError("grid_points must be >= 3, refine_steps >= 0 and search_pixel_stride >= 1")
         if self.residual_cap <= 0 or self.covisibility_gate_rel <= 0 or self.min_gain < 0:
             raise ValueError("residual_cap and covisibility_gate_rel must be positive, min_gain >= 0")
 
@@ -65,45 +70,47 @@ class MetricScale:
 
 def estimate_metric_scale(views: list[FrameView], align_cfg: GlobalAlignmentConfig, cfg: MetricScaleConfig) -> MetricScale:
     """The reference scale of ``views`` (capture order) that best agrees with the metric poses."""
-    start = align_frames(views, align_cfg)
+    # The pairs' pixels and rays do not depend on the scale: sampled once for every candidate.
+    search_cfg = replace(align_cfg, pixel_stride=cfg.search_pixel_stride)
+    samples = pair_samples(views, search_cfg)
+    start = align_frames(views, search_cfg, samples=samples)
     # One fixed pair set, those consistent at frame 0's own scale: a pair lost or gained at
     # another scale would make the profile jump.
-    pairs = [(i, j) for i, j in candidate_pairs(views, align_cfg.max_pair_angle_fov) if start.constrained[i] and start.constrained[j] and pair_rows(views[i], views[j], i, j, start.scale, start.shift, align_cfg.gates_rel[-1], align_cfg) is not None]
-    if not pairs:
-        return MetricScale(1.0, start, float("nan"), 0)
-    cache: dict[float, tuple[float, GlobalAlignment]] = {}
+    at_start = samples.rows(start.scale, start.shift, align_cfg.gates_rel[-1], align_cfg.min_pair_fraction)
+    pairs = at_start.kept & start.constrained[samples.i] & start.constrained[samples.j]  # [P]
+    if not pairs.any():
+        return MetricScale(1.0, align_frames(views, align_cfg), float("nan"), 0)
+    cache: dict[float, float] = {}  # log scale -> inconsistency
 
     def profile(log_s: float) -> float:
         if log_s not in cache:
-            solved = align_frames(views, align_cfg, float(np.exp(log_s)))
-            cache[log_s] = (_inconsistency(views, pairs, solved, align_cfg, cfg), solved)
-        return cache[log_s][0]
+            solved = align_frames(views, search_cfg, float(np.exp(log_s)), samples)
+            cache[log_s] = _inconsistency(samples, pairs, solved, search_cfg, cfg)
+        return cache[log_s]
 
     grid = np.linspace(np.log(cfg.min_scale), np.log(cfg.max_scale), cfg.grid_points)
     best = int(np.argmin([profile(v) for v in grid]))
     low, high = grid[max(best - 1, 0)], grid[min(best + 1, grid.size - 1)]
     log_s = _golden_section(profile, low, high, cfg.refine_steps)
     log_s = min([log_s, grid[best]], key=profile)  # the refinement never ends worse than the grid
-    value, solved = cache[log_s]
-    at_frame0 = _inconsistency(views, pairs, start, align_cfg, cfg)
+    value, at_frame0 = cache[log_s], _inconsistency(samples, pairs, start, search_cfg, cfg)
     if at_frame0 - value < cfg.min_gain:
-        return MetricScale(1.0, start, at_frame0, len(pairs))  # unobservable: frame 0's scale stands
-    return MetricScale(float(np.exp(log_s)), solved, value, len(pairs))
+        return MetricScale(1.0, align_frames(views, align_cfg), at_frame0, int(pairs.sum()))  # unobservable: frame 0's scale stands
+    return MetricScale(float(np.exp(log_s)), align_frames(views, align_cfg, float(np.exp(log_s))), value, int(pairs.sum()))
 
 
-def _inconsistency(views: list[FrameView], pairs: list[tuple[int, int]], solved: GlobalAlignment, align_cfg: GlobalAlignmentConfig, cfg: MetricScaleConfig) -> float:
-    """Mean over ``pairs`` of the pair's mean capped |log depth ratio| under ``solved``; a pair
-    left without co-visible pixels (or a frame left unlinked) counts as fully inconsistent."""
+def _inconsistency(samples: PairSamples, pairs: np.ndarray, solved: GlobalAlignment, align_cfg: GlobalAlignmentConfig, cfg: MetricScaleConfig) -> float:
+    """Mean over the pairs marked in ``pairs`` [P] of the pair's mean capped |log depth ratio|
+    under ``solved``; a pair left without co-visible pixels (or a frame left unlinked) counts as
+    fully inconsistent."""
     x = np.stack([np.log(solved.scale), solved.shift / solved.scale], axis=1).ravel()  # [2F] (log alpha, b)
-    costs = []
-    for i, j in pairs:
-        rows = pair_rows(views[i], views[j], i, j, solved.scale, solved.shift, cfg.covisibility_gate_rel, align_cfg)
-        if rows is None:
-            costs.append(cfg.residual_cap)
-            continue
-        residual = np.abs(log_ratios(rows, x))
-        costs.append(float(np.mean(np.minimum(np.nan_to_num(residual, nan=cfg.residual_cap), cfg.residual_cap))))
-    return float(np.mean(costs))
+    rows = samples.rows(solved.scale, solved.shift, cfg.covisibility_gate_rel, align_cfg.min_pair_fraction)
+    residual = np.minimum(np.nan_to_num(np.abs(rows.log_ratios(x)), nan=cfg.residual_cap), cfg.residual_cap)
+    count = np.bincount(rows.pair, minlength=pairs.size)
+    total = np.bincount(rows.pair, weights=residual, minlength=pairs.size)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        costs = np.where(rows.kept, total / count, cfg.residual_cap)
+    return float(np.mean(costs[pairs]))
 
 
 def _golden_section(f, low: float, high: float, steps: int) -> float:

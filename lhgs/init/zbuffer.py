@@ -57,16 +57,22 @@ def centre_depths(proj: Projection, K: np.ndarray, width: int, min_cos: float) -
 def sample_bilinear(image: np.ndarray, valid: np.ndarray, uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Bilinear samples [M] of ``image`` [H, W] at sub-pixel ``uv`` [M, 2], and a mask [M] of those
     whose four neighbours are all ``valid`` [H, W], so that no invalid value leaks in."""
-    height, width = image.shape
+    return sample_bilinear_stack(image[None], valid[None], np.array([image.shape]), np.zeros(len(uv), np.int64), uv)
+
+
+def sample_bilinear_stack(images: np.ndarray, valid: np.ndarray, shapes: np.ndarray, frame: np.ndarray, uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``sample_bilinear`` of many images at once: sample m of ``images`` [F, H, W] (each padded
+    from its own size ``shapes`` [F, 2] (H, W)) in image ``frame`` [M] at ``uv`` [M, 2]."""
+    height, width = shapes[frame].T
     x = np.clip(uv[:, 0] - 0.5, 0.0, width - 1.0)
     y = np.clip(uv[:, 1] - 0.5, 0.0, height - 1.0)
-    x0 = np.clip(np.floor(x).astype(np.int64), 0, max(width - 2, 0))
-    y0 = np.clip(np.floor(y).astype(np.int64), 0, max(height - 2, 0))
+    x0 = np.clip(np.floor(x).astype(np.int64), 0, np.maximum(width - 2, 0))
+    y0 = np.clip(np.floor(y).astype(np.int64), 0, np.maximum(height - 2, 0))
     x1, y1 = np.minimum(x0 + 1, width - 1), np.minimum(y0 + 1, height - 1)
     fx, fy = x - x0, y - y0
     corners = [(y0, x0, (1 - fx) * (1 - fy)), (y0, x1, fx * (1 - fy)), (y1, x0, (1 - fx) * fy), (y1, x1, fx * fy)]
-    value = sum(w * image[r, c] for r, c, w in corners)
-    ok = np.logical_and.reduce([valid[r, c] for r, c, _ in corners])
+    value = sum(w * images[frame, r, c] for r, c, w in corners)
+    ok = np.logical_and.reduce([valid[frame, r, c] for r, c, _ in corners])
     return value, ok
 
 

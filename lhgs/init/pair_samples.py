@@ -1,0 +1,121 @@
+"""Co-visible pixel samples of all overlapping frame pairs, stacked into one set of arrays.
+
+What does not depend on the frames' scales and shifts (frame i's sampled pixels, their prior and
+their rays rotated into frame j, the relative translation, frame j's inverse-depth map) is
+computed once; every evaluation at a new set of scales (the passes of the global alignment, the
+candidates of the metric scale search) is then a few array operations over all pairs together
+instead of one Python call per pair.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from lhgs.geometry.convention import invert_rigid
+from lhgs.init.zbuffer import sample_bilinear_stack
+
+if TYPE_CHECKING:
+    from lhgs.init.global_alignment import FrameView
+
+
+@dataclass
+class PairRows:
+    """The consistent samples of the pairs at one set of scales and shifts."""
+
+    i: np.ndarray  # [P] frame i of each candidate pair
+    j: np.ndarray  # [P] frame j of each candidate pair
+    kept: np.ndarray  # [P] bool: enough consistent samples for the pair to count
+    pair: np.ndarray  # [N] candidate pair of each sample (kept pairs only)
+    q: np.ndarray  # [N] z component of frame i's ray rotated into frame j
+    prior_i: np.ndarray  # [N] frame i's prior at its sampled pixel
+    prior_j: np.ndarray  # [N] frame j's prior where it lands
+    tz: np.ndarray  # [N] z component of the pair's relative translation, metres
+
+    def log_ratios(self, x: np.ndarray) -> np.ndarray:
+        """Log depth ratios [N] at x = (log alpha_t, b_t) interleaved [2F]."""
+        fi, fj = self.i[self.pair], self.j[self.pair]
+        alpha_i, b_i, alpha_j, b_j = np.exp(x[2 * fi]), x[2 * fi + 1], np.exp(x[2 * fj]), x[2 * fj + 1]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.log(self.q * alpha_i * (self.prior_i + b_i) + self.tz) - np.log(alpha_j * (self.prior_j + b_j))
+
+
+class PairSamples:
+    """Frame i's every ``stride``-th pixel (rows and columns) of each pair (i, j) in ``pairs``."""
+
+    def __init__(self, views: list["FrameView"], pairs: list[tuple[int, int]], stride: int):
+        self.i = np.array([p[0] for p in pairs], dtype=np.int64)  # [P]
+        self.j = np.array([p[1] for p in pairs], dtype=np.int64)  # [P]
+        self.sampled = np.zeros(len(pairs))  # [P] frame i's sampled pixels, positive prior or not
+        self.shapes = np.array([v.prior.shape for v in views], dtype=np.int64).reshape(-1, 2)  # [F, 2] (H, W)
+        pair, prior_i, rotated, trans, intrinsics = [], [], [], [], []
+        for k, (i, j) in enumerate(pairs):
+            a, b = views[i], views[j]
+            h, w = a.prior.shape
+            rows, cols = np.mgrid[stride // 2 : h : stride, stride // 2 : w : stride]
+            d_i = a.prior[rows, cols].ravel()
+            self.sampled[k] = d_i.size
+            keep = d_i > 0
+            rays = np.stack([(cols.ravel() + 0.5 - a.K[0, 2]) / a.K[0, 0], (rows.ravel() + 0.5 - a.K[1, 2]) / a.K[1, 1], np.ones(d_i.size)], axis=1)[keep]
+            relative = b.viewmat @ invert_rigid(a.viewmat)
+            pair.append(np.full(int(keep.sum()), k))
+            prior_i.append(d_i[keep])
+            rotated.append(rays @ relative[:3, :3].T)  # camera-i rays in camera j's axes
+            trans.append(relative[:3, 3])
+            intrinsics.append((b.K[0, 0], b.K[1, 1], b.K[0, 2], b.K[1, 2]))
+        self.pair = np.concatenate(pair) if pairs else np.zeros(0, np.int64)  # [N]
+        self.prior_i = np.concatenate(prior_i) if pairs else np.zeros(0)  # [N] prior units
+        self.rotated = np.concatenate(rotated) if pairs else np.zeros((0, 3))  # [N, 3]
+        self.trans = np.array(trans).reshape(-1, 3)  # [P, 3] metres
+        self.intrinsics = np.array(intrinsics).reshape(-1, 4)  # [P, 4] fx, fy, cx, cy of frame j (pixels)
+        # Inverse depth is affine in pixel coordinates on a plane: interpolating it is exact there,
+        # whereas interpolated depth is biased the same way in every pair (depth is convex).
+        height, width = self.shapes.max(0) if len(views) else (0, 0)
+        self.valid = np.zeros((len(views), height, width), bool)  # [F, H, W]
+        self.inverse = np.zeros((len(views), height, width))  # [F, H, W] 1 / prior
+        for f, v in enumerate(views):
+            h, w = v.prior.shape
+            self.valid[f, :h, :w] = v.prior > 0
+            self.inverse[f, :h, :w][self.valid[f, :h, :w]] = 1.0 / v.prior[v.prior > 0]
+
+    def rows(self, scale: np.ndarray, shift: np.ndarray, gate: float, min_fraction: float) -> PairRows:
+        """The samples frame j sees consistently under the scales and shifts [F] (depth = scale *
+        prior + shift): relative depth difference at most ``gate``; a pair with fewer than
+        ``min_fraction`` of its sampled pixels (and 8) left is dropped whole."""
+        pair = self.pair
+        fi, fj = self.i[pair], self.j[pair]
+        with np.errstate(invalid="ignore"):
+            z_i = scale[fi] * self.prior_i + shift[fi]
+            cam = self.rotated * z_i[:, None] + self.trans[pair]
+            ok = np.isfinite(scale[fi]) & np.isfinite(scale[fj]) & (z_i > 0) & (cam[:, 2] > 1e-6)
+        fx, fy, cx, cy = self.intrinsics[pair].T
+        with np.errstate(invalid="ignore", divide="ignore"):
+            uv = np.stack([fx * cam[:, 0] / cam[:, 2] + cx, fy * cam[:, 1] / cam[:, 2] + cy], axis=1)
+            height, width = self.shapes[fj].T
+            ok &= (uv[:, 0] >= 0.5) & (uv[:, 0] <= width - 0.5) & (uv[:, 1] >= 0.5) & (uv[:, 1] <= height - 0.5)
+        inv_j, ok_j = sample_bilinear_stack(self.inverse, self.valid, self.shapes, fj, np.where(ok[:, None], uv, 0.5))
+        d_j = 1.0 / np.where(ok_j, inv_j, 1.0)
+        with np.errstate(invalid="ignore"):
+            z_j = scale[fj] * d_j + shift[fj]
+            ok &= ok_j & (z_j > 0) & (np.abs(cam[:, 2] - z_j) <= gate * z_j)
+        kept = np.bincount(pair[ok], minlength=self.i.size) >= np.maximum(min_fraction * self.sampled, 8)
+        ok &= kept[pair]
+        return PairRows(self.i, self.j, kept, pair[ok], self.rotated[ok, 2], self.prior_i[ok], d_j[ok], self.trans[pair[ok], 2])
+
+
+def group_median(values: np.ndarray, group: np.ndarray, count: int) -> np.ndarray:
+    """Median [count] of ``values`` [N] per ``group`` [N] (ints < count), NaNs ignored; NaN for
+    a group without values (numpy's nanmedian per group, in one sort)."""
+    finite = ~np.isnan(values)
+    values, group = values[finite], group[finite]
+    order = np.lexsort((values, group))
+    values = values[order]
+    sizes = np.bincount(group, minlength=count)
+    start = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+    low, high = start + np.maximum(sizes - 1, 0) // 2, start + sizes // 2
+    out = np.full(count, np.nan)
+    has = sizes > 0
+    out[has] = 0.5 * (values[low[has]] + values[high[has]])
+    return out

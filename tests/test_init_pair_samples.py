@@ -1,0 +1,41 @@
+"""Stacked pair samples: the per-group median agrees with numpy's nanmedian, the stacked bilinear
+sampler with scipy's linear interpolation and, padded images included, with the one-image sampler."""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.ndimage import map_coordinates
+
+from lhgs.init.pair_samples import group_median
+from lhgs.init.zbuffer import sample_bilinear, sample_bilinear_stack
+
+
+def test_group_median_matches_nanmedian_per_group():
+    rng = np.random.default_rng(0)
+    group = rng.integers(0, 7, 500)
+    values = rng.normal(size=500)
+    values[rng.random(500) < 0.1] = np.nan
+    values[group == 3] = np.nan  # a group with no value left: NaN, as nanmedian of all-NaN
+    expected = [np.nanmedian(values[group == g]) if np.isfinite(values[group == g]).any() else np.nan for g in range(9)]
+    np.testing.assert_allclose(group_median(values, group, 9), expected, equal_nan=True)
+
+
+def test_stacked_bilinear_matches_each_image():
+    rng = np.random.default_rng(1)
+    sizes = [(6, 9), (4, 5)]  # the second image is padded inside the stack
+    images, valid = np.zeros((2, 6, 9)), np.zeros((2, 6, 9), bool)
+    singles = []
+    for f, (h, w) in enumerate(sizes):
+        image, mask = rng.random((h, w)), rng.random((h, w)) > 0.2
+        images[f, :h, :w], valid[f, :h, :w] = image, mask
+        singles.append((image, mask))
+    frame = rng.integers(0, 2, 200)
+    uv = rng.random((200, 2)) * np.array(sizes)[frame][:, ::-1]
+    value, ok = sample_bilinear_stack(images, valid, np.array(sizes), frame, uv)
+    for f, (image, mask) in enumerate(singles):
+        ref_value, ref_ok = sample_bilinear(image, mask, uv[frame == f])
+        np.testing.assert_allclose(value[frame == f], ref_value)
+        # Pixel centres at +0.5; scipy clamps at the border like the sampler.
+        expected = map_coordinates(image, [uv[frame == f, 1] - 0.5, uv[frame == f, 0] - 0.5], order=1, mode="nearest")
+        np.testing.assert_allclose(value[frame == f], expected, atol=1e-12)
+        np.testing.assert_array_equal(ok[frame == f], ref_ok)
