@@ -4,6 +4,7 @@ sampler with scipy's linear interpolation and, padded images included, with the 
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from scipy.ndimage import map_coordinates
 
 from lhgs.init.pair_samples import group_median
@@ -39,3 +40,14 @@ def test_stacked_bilinear_matches_each_image():
         expected = map_coordinates(image, [uv[frame == f, 1] - 0.5, uv[frame == f, 0] - 0.5], order=1, mode="nearest")
         np.testing.assert_allclose(value[frame == f], expected, atol=1e-12)
         np.testing.assert_array_equal(ok[frame == f], ref_ok)
+
+
+def test_bilinear_validity_needs_all_four_neighbours_and_a_finite_position():
+    image, valid = np.arange(20.0).reshape(4, 5), np.ones((4, 5), bool)
+    valid[1, 2] = False  # pixel centre (2.5, 1.5)
+    uv = np.array([[2.5, 1.5], [3.4, 2.4], [3.6, 2.6], [1.6, 0.6], [np.nan, 1.0], [np.inf, 1.0]])
+    value, ok = sample_bilinear(image, valid, uv)
+    # The cells touching pixel (1, 2) are not valid; (3.6, 2.6) has corners (2..3, 3..4) only.
+    np.testing.assert_array_equal(ok, [False, False, True, False, False, False])
+    assert value[2] == pytest.approx(5 * 2.1 + 3.1, abs=1e-12)  # image = 5 y + x: exact on an affine image
+    assert np.isnan(value[4:]).all()

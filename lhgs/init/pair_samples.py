@@ -70,6 +70,11 @@ class PairSamples:
         self.rotated = np.concatenate(rotated) if pairs else np.zeros((0, 3))  # [N, 3]
         self.trans = np.array(trans).reshape(-1, 3)  # [P, 3] metres
         self.intrinsics = np.array(intrinsics).reshape(-1, 4)  # [P, 4] fx, fy, cx, cy of frame j (pixels)
+        # Per-sample copies of the per-pair constants, gathered once instead of at every pass.
+        self.frame_i, self.frame_j = self.i[self.pair], self.j[self.pair]  # [N] frames of each sample
+        self.sample_trans = self.trans[self.pair]  # [N, 3] metres
+        self.sample_intrinsics = self.intrinsics[self.pair].T.copy()  # [4, N] fx, fy, cx, cy (pixels)
+        self.sample_size = self.shapes[self.frame_j].T.copy()  # [2, N] frame j's (H, W)
         # Inverse depth is affine in pixel coordinates on a plane: interpolating it is exact there,
         # whereas interpolated depth is biased the same way in every pair (depth is convex).
         height, width = self.shapes.max(0) if len(views) else (0, 0)
@@ -84,16 +89,15 @@ class PairSamples:
         """The samples frame j sees consistently under the scales and shifts [F] (depth = scale *
         prior + shift): relative depth difference at most ``gate``; a pair with fewer than
         ``min_fraction`` of its sampled pixels (and 8) left is dropped whole."""
-        pair = self.pair
-        fi, fj = self.i[pair], self.j[pair]
+        pair, fi, fj = self.pair, self.frame_i, self.frame_j
         with np.errstate(invalid="ignore"):
             z_i = scale[fi] * self.prior_i + shift[fi]
-            cam = self.rotated * z_i[:, None] + self.trans[pair]
+            cam = self.rotated * z_i[:, None] + self.sample_trans
             ok = np.isfinite(scale[fi]) & np.isfinite(scale[fj]) & (z_i > 0) & (cam[:, 2] > 1e-6)
-        fx, fy, cx, cy = self.intrinsics[pair].T
+        fx, fy, cx, cy = self.sample_intrinsics
         with np.errstate(invalid="ignore", divide="ignore"):
             uv = np.stack([fx * cam[:, 0] / cam[:, 2] + cx, fy * cam[:, 1] / cam[:, 2] + cy], axis=1)
-            height, width = self.shapes[fj].T
+            height, width = self.sample_size
             ok &= (uv[:, 0] >= 0.5) & (uv[:, 0] <= width - 0.5) & (uv[:, 1] >= 0.5) & (uv[:, 1] <= height - 0.5)
         inv_j, ok_j = sample_bilinear_stack(self.inverse, self.valid, self.shapes, fj, np.where(ok[:, None], uv, 0.5))
         d_j = 1.0 / np.where(ok_j, inv_j, 1.0)
@@ -102,7 +106,7 @@ class PairSamples:
             ok &= ok_j & (z_j > 0) & (np.abs(cam[:, 2] - z_j) <= gate * z_j)
         kept = np.bincount(pair[ok], minlength=self.i.size) >= np.maximum(min_fraction * self.sampled, 8)
         ok &= kept[pair]
-        return PairRows(self.i, self.j, kept, pair[ok], self.rotated[ok, 2], self.prior_i[ok], d_j[ok], self.trans[pair[ok], 2])
+        return PairRows(self.i, self.j, kept, pair[ok], self.rotated[ok, 2], self.prior_i[ok], d_j[ok], self.sample_trans[ok, 2])
 
 
 def group_median(values: np.ndarray, group: np.ndarray, count: int) -> np.ndarray:

@@ -6,6 +6,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import cv2
+import numba
 import numpy as np
 
 
@@ -62,18 +63,34 @@ def sample_bilinear(image: np.ndarray, valid: np.ndarray, uv: np.ndarray) -> tup
 
 def sample_bilinear_stack(images: np.ndarray, valid: np.ndarray, shapes: np.ndarray, frame: np.ndarray, uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``sample_bilinear`` of many images at once: sample m of ``images`` [F, H, W] (each padded
-    from its own size ``shapes`` [F, 2] (H, W)) in image ``frame`` [M] at ``uv`` [M, 2]."""
-    height, width = shapes[frame].T
-    x = np.clip(uv[:, 0] - 0.5, 0.0, width - 1.0)
-    y = np.clip(uv[:, 1] - 0.5, 0.0, height - 1.0)
-    x0 = np.clip(np.floor(x).astype(np.int64), 0, np.maximum(width - 2, 0))
-    y0 = np.clip(np.floor(y).astype(np.int64), 0, np.maximum(height - 2, 0))
-    x1, y1 = np.minimum(x0 + 1, width - 1), np.minimum(y0 + 1, height - 1)
-    fx, fy = x - x0, y - y0
-    corners = [(y0, x0, (1 - fx) * (1 - fy)), (y0, x1, fx * (1 - fy)), (y1, x0, (1 - fx) * fy), (y1, x1, fx * fy)]
-    value = sum(w * images[frame, r, c] for r, c, w in corners)
-    ok = np.logical_and.reduce([valid[frame, r, c] for r, c, _ in corners])
+    from its own size ``shapes`` [F, 2] (H, W)) in image ``frame`` [M] at ``uv`` [M, 2]; a
+    non-finite ``uv`` gives NaN, not valid."""
+    value, ok = np.empty(len(frame)), np.empty(len(frame), bool)
+    _bilinear_kernel(images, valid, np.asarray(shapes, np.int64), np.asarray(frame, np.int64), np.asarray(uv, np.float64), value, ok)
     return value, ok
+
+
+# Compiled: the metric scale search samples about 250k points per pass, 130 passes a run, and
+# numpy's dozen full-length temporaries per pass cost 15 times this loop (benchmarks_init.md).
+@numba.njit(cache=True, parallel=True)
+def _bilinear_kernel(images, valid, shapes, frame, uv, value, ok):
+    """Writes ``value`` [M] and ``ok`` [M] for images [F, H, W], valid [F, H, W], shapes [F, 2],
+    frame [M], uv [M, 2] (pixels, centres at +0.5)."""
+    for m in numba.prange(frame.size):
+        if not (np.isfinite(uv[m, 0]) and np.isfinite(uv[m, 1])):
+            value[m], ok[m] = np.nan, False
+            continue
+        f = frame[m]
+        height, width = shapes[f, 0], shapes[f, 1]
+        # Positions clamp to the border pixels' centres; the 2 x 2 cell stays inside the image.
+        x = min(max(uv[m, 0] - 0.5, 0.0), width - 1.0)
+        y = min(max(uv[m, 1] - 0.5, 0.0), height - 1.0)
+        x0 = min(max(int(np.floor(x)), 0), max(width - 2, 0))
+        y0 = min(max(int(np.floor(y)), 0), max(height - 2, 0))
+        x1, y1 = min(x0 + 1, width - 1), min(y0 + 1, height - 1)
+        fx, fy = x - x0, y - y0
+        value[m] = (1 - fx) * (1 - fy) * images[f, y0, x0] + fx * (1 - fy) * images[f, y0, x1] + (1 - fx) * fy * images[f, y1, x0] + fx * fy * images[f, y1, x1]
+        ok[m] = valid[f, y0, x0] and valid[f, y0, x1] and valid[f, y1, x0] and valid[f, y1, x1]
 
 
 def fill_gaps(depth: np.ndarray) -> np.ndarray:
