@@ -77,7 +77,7 @@ def align_frames(views: list[FrameView], cfg: GlobalAlignmentConfig, reference_s
     ``samples``: ``pair_samples(views, cfg)``, passed in by callers that align many times."""
     count = len(views)
     samples = pair_samples(views, cfg) if samples is None else samples
-    medians = np.array([np.median(v.prior[v.prior > 0]) if (v.prior > 0).any() else np.nan for v in views])
+    medians = samples.prior_median
     log_scale = np.log(reference_scale * medians[0] / medians)  # start: similar depth in every view
     # Shifts: each frame's own planarity estimate (none: no shift); pairs fix shifts only
     # relative to each other, not one common to all frames.

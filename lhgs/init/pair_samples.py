@@ -12,10 +12,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
+import numba
 import numpy as np
 
 from lhgs.geometry.convention import invert_rigid
-from lhgs.init.zbuffer import sample_bilinear_stack
+from lhgs.init.zbuffer import bilinear_at
 
 if TYPE_CHECKING:
     from lhgs.init.global_alignment import FrameView
@@ -50,6 +51,8 @@ class PairSamples:
         self.j = np.array([p[1] for p in pairs], dtype=np.int64)  # [P]
         self.sampled = np.zeros(len(pairs))  # [P] frame i's sampled pixels, positive prior or not
         self.shapes = np.array([v.prior.shape for v in views], dtype=np.int64).reshape(-1, 2)  # [F, 2] (H, W)
+        # [F] median positive prior (prior units), NaN: none; every alignment starts from it.
+        self.prior_median = np.array([np.median(v.prior[v.prior > 0]) if (v.prior > 0).any() else np.nan for v in views])
         pair, prior_i, rotated, trans, intrinsics = [], [], [], [], []
         for k, (i, j) in enumerate(pairs):
             a, b = views[i], views[j]
@@ -73,6 +76,7 @@ class PairSamples:
         # Per-sample copies of the per-pair constants, gathered once instead of at every pass.
         self.frame_i, self.frame_j = self.i[self.pair], self.j[self.pair]  # [N] frames of each sample
         self.sample_trans = self.trans[self.pair]  # [N, 3] metres
+        self.q, self.tz = self.rotated[:, 2].copy(), self.sample_trans[:, 2].copy()  # [N] contiguous for the per-pass gathers
         self.sample_intrinsics = self.intrinsics[self.pair].T.copy()  # [4, N] fx, fy, cx, cy (pixels)
         self.sample_size = self.shapes[self.frame_j].T.copy()  # [2, N] frame j's (H, W)
         # Inverse depth is affine in pixel coordinates on a plane: interpolating it is exact there,
@@ -89,37 +93,65 @@ class PairSamples:
         """The samples frame j sees consistently under the scales and shifts [F] (depth = scale *
         prior + shift): relative depth difference at most ``gate``; a pair with fewer than
         ``min_fraction`` of its sampled pixels (and 8) left is dropped whole."""
-        pair, fi, fj = self.pair, self.frame_i, self.frame_j
-        with np.errstate(invalid="ignore"):
-            z_i = scale[fi] * self.prior_i + shift[fi]
-            cam = self.rotated * z_i[:, None] + self.sample_trans
-            ok = np.isfinite(scale[fi]) & np.isfinite(scale[fj]) & (z_i > 0) & (cam[:, 2] > 1e-6)
-        fx, fy, cx, cy = self.sample_intrinsics
-        with np.errstate(invalid="ignore", divide="ignore"):
-            uv = np.stack([fx * cam[:, 0] / cam[:, 2] + cx, fy * cam[:, 1] / cam[:, 2] + cy], axis=1)
-            height, width = self.sample_size
-            ok &= (uv[:, 0] >= 0.5) & (uv[:, 0] <= width - 0.5) & (uv[:, 1] >= 0.5) & (uv[:, 1] <= height - 0.5)
-        inv_j, ok_j = sample_bilinear_stack(self.inverse, self.valid, self.shapes, fj, np.where(ok[:, None], uv, 0.5))
-        d_j = 1.0 / np.where(ok_j, inv_j, 1.0)
-        with np.errstate(invalid="ignore"):
-            z_j = scale[fj] * d_j + shift[fj]
-            ok &= ok_j & (z_j > 0) & (np.abs(cam[:, 2] - z_j) <= gate * z_j)
+        pair = self.pair
+        ok, d_j = np.empty(pair.size, bool), np.empty(pair.size)
+        _consistent_kernel(np.asarray(scale, np.float64), np.asarray(shift, np.float64), float(gate), self.frame_i, self.frame_j, self.prior_i, self.rotated, self.sample_trans, self.sample_intrinsics, self.sample_size, self.inverse, self.valid, self.shapes, ok, d_j)
         kept = np.bincount(pair[ok], minlength=self.i.size) >= np.maximum(min_fraction * self.sampled, 8)
         ok &= kept[pair]
-        return PairRows(self.i, self.j, kept, pair[ok], self.rotated[ok, 2], self.prior_i[ok], d_j[ok], self.sample_trans[ok, 2])
+        return PairRows(self.i, self.j, kept, pair[ok], self.q[ok], self.prior_i[ok], d_j[ok], self.tz[ok])
+
+
+# Compiled: the metric scale search evaluates about 250k samples per pass, 92 passes a run; numpy
+# spent 34 ms a pass on its two dozen full-length temporaries (benchmarks_init.md).
+@numba.njit(cache=True, parallel=True)
+def _consistent_kernel(scale, shift, gate, frame_i, frame_j, prior_i, rotated, trans, intrinsics, size, inverse, valid, shapes, ok, d_j):
+    """Writes ``ok`` [N] (sample n lands inside frame j, on a valid prior, within the relative
+    depth ``gate``) and ``d_j`` [N] (frame j's prior there, 1 where it has none) for scale, shift
+    [F]; frame_i, frame_j, prior_i [N]; rotated, trans [N, 3] (metres); intrinsics [4, N] (fx, fy,
+    cx, cy, pixels); size [2, N] (frame j's H, W); inverse, valid [F, H, W]; shapes [F, 2]."""
+    for n in numba.prange(prior_i.size):
+        fi, fj = frame_i[n], frame_j[n]
+        z_i = scale[fi] * prior_i[n] + shift[fi]
+        x, y, z = rotated[n, 0] * z_i + trans[n, 0], rotated[n, 1] * z_i + trans[n, 1], rotated[n, 2] * z_i + trans[n, 2]
+        d_j[n], ok[n] = 1.0, False
+        if not (np.isfinite(scale[fi]) and np.isfinite(scale[fj]) and z_i > 0 and z > 1e-6):
+            continue
+        u = intrinsics[0, n] * x / z + intrinsics[2, n]
+        v = intrinsics[1, n] * y / z + intrinsics[3, n]
+        if not (u >= 0.5 and u <= size[1, n] - 0.5 and v >= 0.5 and v <= size[0, n] - 0.5):
+            continue
+        inv, ok_j = bilinear_at(inverse, valid, shapes, fj, u, v)
+        if not ok_j:
+            continue
+        d_j[n] = 1.0 / inv
+        z_j = scale[fj] * d_j[n] + shift[fj]
+        ok[n] = z_j > 0 and abs(z - z_j) <= gate * z_j
 
 
 def group_median(values: np.ndarray, group: np.ndarray, count: int) -> np.ndarray:
     """Median [count] of ``values`` [N] per ``group`` [N] (ints < count), NaNs ignored; NaN for
-    a group without values (numpy's nanmedian per group, in one sort)."""
-    finite = ~np.isnan(values)
-    values, group = values[finite], group[finite]
-    order = np.lexsort((values, group))
-    values = values[order]
+    a group without values (numpy's nanmedian per group)."""
+    # A stable sort by group alone is a linear radix pass (a no-op on the pair-ordered rows);
+    # each group's median then comes from its own two middle order statistics, with no value sort.
+    order = np.argsort(group, kind="stable")
     sizes = np.bincount(group, minlength=count)
-    start = np.concatenate([[0], np.cumsum(sizes)[:-1]])
-    low, high = start + np.maximum(sizes - 1, 0) // 2, start + sizes // 2
-    out = np.full(count, np.nan)
-    has = sizes > 0
-    out[has] = 0.5 * (values[low[has]] + values[high[has]])
+    start = np.concatenate([[0], np.cumsum(sizes)])
+    out = np.empty(count)
+    _group_median_kernel(np.asarray(values, np.float64)[order], start, out)
     return out
+
+
+@numba.njit(cache=True, parallel=True)
+def _group_median_kernel(values, start, out):
+    """``out`` [G]: the nanmedian of each run values[start[g]:start[g + 1]] of ``values`` [N]."""
+    for g in numba.prange(out.size):
+        run = values[start[g] : start[g + 1]]
+        run = run[~np.isnan(run)]
+        size = run.size
+        if size == 0:
+            out[g] = np.nan
+            continue
+        # Two order statistics, not a sort: the upper middle, then the largest value below it.
+        run = np.partition(run, size // 2)
+        high = run[size // 2]
+        out[g] = 0.5 * (run[: size // 2].max() + high) if size % 2 == 0 else high

@@ -44,8 +44,15 @@ def downsample_to_count(points: np.ndarray, target: int) -> tuple[np.ndarray, fl
     lo = hi * _SMALLEST_VOXEL_SHARE
     for _ in range(_BISECTION_STEPS):
         mid = float(np.sqrt(lo * hi))
-        if len(np.unique(voxel_keys(points, mid))) > target:
+        if _distinct_count(voxel_keys(points, mid)) > target:
             lo = mid
         else:
             hi = mid
     return np.sort(voxel_representatives(points, hi)), hi
+
+
+def _distinct_count(keys: np.ndarray) -> int:
+    """Number of distinct values of ``keys`` [N] (N > 0): a sort and a scan are 20 times faster than
+    ``np.unique``'s hash table at the 150k keys of a bisection step (benchmarks_init.md)."""
+    ordered = np.sort(keys)
+    return 1 + int(np.count_nonzero(ordered[1:] != ordered[:-1]))

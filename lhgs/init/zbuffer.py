@@ -77,20 +77,25 @@ def _bilinear_kernel(images, valid, shapes, frame, uv, value, ok):
     """Writes ``value`` [M] and ``ok`` [M] for images [F, H, W], valid [F, H, W], shapes [F, 2],
     frame [M], uv [M, 2] (pixels, centres at +0.5)."""
     for m in numba.prange(frame.size):
-        if not (np.isfinite(uv[m, 0]) and np.isfinite(uv[m, 1])):
-            value[m], ok[m] = np.nan, False
-            continue
-        f = frame[m]
-        height, width = shapes[f, 0], shapes[f, 1]
-        # Positions clamp to the border pixels' centres; the 2 x 2 cell stays inside the image.
-        x = min(max(uv[m, 0] - 0.5, 0.0), width - 1.0)
-        y = min(max(uv[m, 1] - 0.5, 0.0), height - 1.0)
-        x0 = min(max(int(np.floor(x)), 0), max(width - 2, 0))
-        y0 = min(max(int(np.floor(y)), 0), max(height - 2, 0))
-        x1, y1 = min(x0 + 1, width - 1), min(y0 + 1, height - 1)
-        fx, fy = x - x0, y - y0
-        value[m] = (1 - fx) * (1 - fy) * images[f, y0, x0] + fx * (1 - fy) * images[f, y0, x1] + (1 - fx) * fy * images[f, y1, x0] + fx * fy * images[f, y1, x1]
-        ok[m] = valid[f, y0, x0] and valid[f, y0, x1] and valid[f, y1, x0] and valid[f, y1, x1]
+        value[m], ok[m] = bilinear_at(images, valid, shapes, frame[m], uv[m, 0], uv[m, 1])
+
+
+@numba.njit(cache=True, inline="always")
+def bilinear_at(images, valid, shapes, f, u, v):
+    """(value, ok) of image ``f`` of ``images`` [F, H, W] at pixel position (u, v), for compiled
+    callers; NaN and not ok at a non-finite position."""
+    if not (np.isfinite(u) and np.isfinite(v)):
+        return np.nan, False
+    height, width = shapes[f, 0], shapes[f, 1]
+    # Positions clamp to the border pixels' centres; the 2 x 2 cell stays inside the image.
+    x = min(max(u - 0.5, 0.0), width - 1.0)
+    y = min(max(v - 0.5, 0.0), height - 1.0)
+    x0 = min(max(int(np.floor(x)), 0), max(width - 2, 0))
+    y0 = min(max(int(np.floor(y)), 0), max(height - 2, 0))
+    x1, y1 = min(x0 + 1, width - 1), min(y0 + 1, height - 1)
+    fx, fy = x - x0, y - y0
+    value = (1 - fx) * (1 - fy) * images[f, y0, x0] + fx * (1 - fy) * images[f, y0, x1] + (1 - fx) * fy * images[f, y1, x0] + fx * fy * images[f, y1, x1]
+    return value, valid[f, y0, x0] and valid[f, y0, x1] and valid[f, y1, x0] and valid[f, y1, x1]
 
 
 def fill_gaps(depth: np.ndarray) -> np.ndarray:
