@@ -43,7 +43,7 @@ def load_scene(name: str, ideal: bool = False) -> Capture:
 
 
 def evaluate(init: str, scene: str, ideal: bool = False) -> dict:
-    """Run one init on one scene and score it: the figures of docs/parts/benchmarks_init.md."""
+    """Run one init on one scene and score it: the figures of docs/benchmarks.md."""
     capture = load_scene(scene, ideal)
     start = time.perf_counter()
     result = entries("init")[init]().run(capture)

@@ -46,6 +46,7 @@ def test_offsets_delimit_each_tile_in_depth_order():
         x, y = tile % tw, tile // tw
         m, r = means2d.reshape(-1, 2)[ids], radii.reshape(-1, 2)[ids].float()
         assert ((m[:, 0] + r[:, 0]) > x * TILE_SIZE).all() and ((m[:, 0] - r[:, 0]) < (x + 1) * TILE_SIZE).all()
+        assert ((m[:, 1] + r[:, 1]) > y * TILE_SIZE).all() and ((m[:, 1] - r[:, 1]) < (y + 1) * TILE_SIZE).all()
 
 
 def test_no_intersections_give_zero_offsets():

@@ -42,7 +42,7 @@ def render(means: Tensor, quats: Tensor, scales: Tensor, opacities: Tensor, colo
     radii, means2d, depths, conics, _ = _fully_fused_projection(means, covars, viewmats, Ks, width, height)
     means2d, conics, depths, radii = means2d[0], conics[0], depths[0], radii[0]
     tiles_x, tiles_y = -(-width // tile_size), -(-height // tile_size)
-    n_tiles, P = tiles_x * tiles_y, tile_size * tile_size
+    n_tiles = tiles_x * tiles_y
     tile, gauss = bin_gaussians(means2d.detach(), radii, depths.detach(), tile_size, tiles_x, tiles_y)
 
     # Padded [n_tiles, K] table of each tile's Gaussians, front to back.

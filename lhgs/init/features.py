@@ -26,7 +26,7 @@ IMAGES = "images"
 @dataclass
 class FeatureConfig:
     # SIFT at 160x120 finds a few hundred keypoints per image; a 2x bicubic upscale gives
-    # about 5x more triangulated points at the same accuracy (docs/parts/decisions_init_sfm.md).
+    # about 5x more triangulated points at the same accuracy (docs/decisions.md).
     upscale: float = 2.0
     # COLMAP's default cap; never reached at the capture sizes used here.
     max_num_features: int = 8192

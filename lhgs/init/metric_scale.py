@@ -30,14 +30,14 @@ class MetricScaleConfig:
     min_scale: float = 0.2
     max_scale: float = 5.0
     # Coarse log-spaced grid over the range: 9 points are steps of a factor 1.5, enough to
-    # bracket the one minimum of the profile (it is smooth and shallow, see decisions_init.md).
+    # bracket the one minimum of the profile (it is smooth and shallow, see docs/decisions.md).
     grid_points: int = 9
     # Golden-section steps inside the two grid steps around the best grid point: 10 shrink the
     # bracket (a factor 2.25) to 1 % of it, below the 5-10 % the parallax can resolve.
     refine_steps: int = 10
     # Pixel stride of the pairs' samples while searching (the alignment at the found scale uses
     # the global alignment's own): 4, the alignment's, keeps the found scales; 8 (a quarter of
-    # the cost) moved studio's by 6 % (benchmarks_init.md), too coarse for the shallow profile.
+    # the cost) moved studio's by 6 % (docs/benchmarks.md), too coarse for the shallow profile.
     search_pixel_stride: int = 4
     # A pixel's |log depth ratio| counts at most this much: beyond 10 % it is an occlusion or
     # another surface, not a scale error, and must not steer the search.

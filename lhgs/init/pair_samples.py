@@ -102,7 +102,7 @@ class PairSamples:
 
 
 # Compiled: the metric scale search evaluates about 250k samples per pass, 92 passes a run; numpy
-# spent 34 ms a pass on its two dozen full-length temporaries (benchmarks_init.md).
+# spent 34 ms a pass on its two dozen full-length temporaries (docs/benchmarks.md).
 @numba.njit(cache=True, parallel=True)
 def _consistent_kernel(scale, shift, gate, frame_i, frame_j, prior_i, rotated, trans, intrinsics, size, inverse, valid, shapes, ok, d_j):
     """Writes ``ok`` [N] (sample n lands inside frame j, on a valid prior, within the relative

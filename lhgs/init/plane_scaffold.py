@@ -8,8 +8,10 @@ pass (lhgs.init.global_alignment, from every overlapping pair and each frame's o
 fitted frame by frame against the scaffold, each frame's error becomes the next one's
 reference and the scale random-walks over a sweep. The fit against the scaffold remains as a
 check: a frame whose overlap disagrees with its global alignment is not refined per plane.
-The scaffold lives in the device-pose frame; its scale is the first training frame's prior
-(step 0; its shift is corrected like every other frame's).
+The scaffold lives in the device-pose frame. Its scale is searched so that the aligned frames
+agree with the metric device poses (lhgs.init.metric_scale); with ``metric_scale=False`` it is the
+first training frame's prior (the paper's step 0). Frame 0's shift is corrected like every other
+frame's.
 """
 
 from __future__ import annotations

@@ -53,6 +53,6 @@ def downsample_to_count(points: np.ndarray, target: int) -> tuple[np.ndarray, fl
 
 def _distinct_count(keys: np.ndarray) -> int:
     """Number of distinct values of ``keys`` [N] (N > 0): a sort and a scan are 20 times faster than
-    ``np.unique``'s hash table at the 150k keys of a bisection step (benchmarks_init.md)."""
+    ``np.unique``'s hash table at the 150k keys of a bisection step (docs/benchmarks.md)."""
     ordered = np.sort(keys)
     return 1 + int(np.count_nonzero(ordered[1:] != ordered[:-1]))

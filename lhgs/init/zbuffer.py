@@ -71,7 +71,7 @@ def sample_bilinear_stack(images: np.ndarray, valid: np.ndarray, shapes: np.ndar
 
 
 # Compiled: the metric scale search samples about 250k points per pass, 130 passes a run, and
-# numpy's dozen full-length temporaries per pass cost 15 times this loop (benchmarks_init.md).
+# numpy's dozen full-length temporaries per pass cost 15 times this loop (docs/benchmarks.md).
 @numba.njit(cache=True, parallel=True)
 def _bilinear_kernel(images, valid, shapes, frame, uv, value, ok):
     """Writes ``value`` [M] and ``ok`` [M] for images [F, H, W], valid [F, H, W], shapes [F, 2],

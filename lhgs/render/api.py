@@ -144,7 +144,7 @@ def _bin_tiles(backend: str, proj: Projected, tile_width: int, tile_height: int)
 
 def _view_colors(colors: Tensor, sh_degree: int | None, means: Tensor, viewmats: Tensor) -> Tensor:
     """Per-camera colours or features [C, N, D]; SH are evaluated from each camera centre."""
-    C, N = viewmats.shape[0], means.shape[0]
+    C = viewmats.shape[0]
     per_camera = colors.dim() == (4 if sh_degree is not None else 3)
     if not per_camera:
         colors = colors[None].expand((C,) + colors.shape)
