@@ -45,3 +45,22 @@ def test_planar_shift_straightens_an_oblique_wall():
     assert fit.conditioned and fit.shift == pytest.approx(-0.3, abs=1e-6)
     flat = fit_planar_shift(np.full(len(rays), 2.0), labels, rays, np.tile([0.0, 0.0, -1.0], (len(rays), 1)), ShiftConfig())
     assert not flat.conditioned  # a wall seen straight on cannot fix a shift
+
+
+def test_planar_shift_that_leaves_negative_depths_is_not_trusted():
+    from lhgs.geometry.convention import backproject_zdepth
+    from lhgs.init.planar_shift import ShiftConfig, fit_planar_shift
+
+    K = np.array([[40.0, 0.0, 40.0], [0.0, 40.0, 30.0], [0.0, 0.0, 1.0]])
+    rays = backproject_zdepth(np.ones((60, 80)), K).reshape(-1, 3)
+    normal = np.array([0.6, 0.0, -0.8])
+    prior = -2.0 / (rays @ normal) + 0.3  # the oblique wall of the test above, shift -0.3
+    labels = np.zeros(len(rays), dtype=np.int64)
+    normals = np.tile(normal, (len(rays), 1))
+    rng = np.random.default_rng(1)
+    for share, trusted in ((0.003, True), (0.05, False)):
+        corrupted = prior.copy()
+        corrupted[rng.random(len(prior)) < share] = 0.1  # positive prior, but below -shift: depth < 0
+        fit = fit_planar_shift(corrupted, labels, rays, normals, ShiftConfig())
+        assert fit.shift == pytest.approx(-0.3, abs=0.02)  # Huber keeps the shift of the wall ...
+        assert fit.conditioned is trusted  # ... but more than 1 % of its pixels would lie behind the camera

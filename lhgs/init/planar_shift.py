@@ -34,16 +34,22 @@ class ShiftConfig:
     # The fit is trusted when the pooled spread of n . r, relative to its mean, reaches this
     # (about one 20-pixel-wide oblique strip at 160 px); below it the frame keeps a fallback.
     min_total_spread: float = 0.05
+    # A shift that leaves more than this share of the fitted plane pixels at zero or negative
+    # depth contradicts its own prior (an exact plane never does): a mis-segmented or badly
+    # warped frame, trusted as if it had no oblique plane. 1 % tolerates stray outlier pixels.
+    max_nonpositive_share: float = 0.01
 
     def validate(self) -> None:
         if self.iterations < 1 or self.pixel_step < 1 or self.huber_rel <= 0 or self.min_ray_spread < 0 or self.min_total_spread <= 0:
             raise ValueError("iterations and pixel_step must be >= 1, huber_rel and min_total_spread positive, min_ray_spread >= 0")
+        if not 0.0 <= self.max_nonpositive_share < 1.0:
+            raise ValueError(f"max_nonpositive_share = {self.max_nonpositive_share}: must lie in [0, 1)")
 
 
 @dataclass
 class ShiftFit:
     shift: float  # b, prior units: the prior plus b is proportional to z-depth
-    conditioned: bool  # False: too few oblique plane pixels to trust the fit
+    conditioned: bool  # False: too few oblique plane pixels, or a shift that leaves depths <= 0
     segments: int  # segments that took part
 
 
@@ -74,7 +80,8 @@ def fit_planar_shift(prior: np.ndarray, labels: np.ndarray, rays: np.ndarray, no
         rel = np.abs(residual) / np.maximum(offset, 1e-12)
         weights = np.minimum(1.0, cfg.huber_rel / np.maximum(rel, 1e-12))
     total = float(np.sqrt((_demean(g, seg, np.ones_like(g), count) ** 2).mean()) / np.abs(g).mean())
-    return ShiftFit(shift, total >= cfg.min_total_spread, int(np.unique(seg).size))
+    consistent = float((d + shift <= 0).mean()) <= cfg.max_nonpositive_share
+    return ShiftFit(shift, total >= cfg.min_total_spread and consistent, int(np.unique(seg).size))
 
 
 def _group_mean(x: np.ndarray, seg: np.ndarray, w: np.ndarray, count: int) -> np.ndarray:
