@@ -34,11 +34,11 @@ def _reference_rows(s: PairSamples, scale, shift, gate, min_fraction):
     fi, fj = s.frame_i, s.frame_j
     with np.errstate(invalid="ignore", divide="ignore"):
         z_i = scale[fi] * s.prior_i + shift[fi]
-        cam = s.rotated * z_i[:, None] + s.sample_trans
+        cam = s.rotated * z_i[:, None] + s.trans[s.pair]
         ok = np.isfinite(scale[fi]) & np.isfinite(scale[fj]) & (z_i > 0) & (cam[:, 2] > 1e-6)
-        fx, fy, cx, cy = s.sample_intrinsics
+        fx, fy, cx, cy = s.intrinsics[s.pair].T
         uv = np.stack([fx * cam[:, 0] / cam[:, 2] + cx, fy * cam[:, 1] / cam[:, 2] + cy], axis=1)
-        height, width = s.sample_size
+        height, width = s.shapes[fj].T
         ok &= (uv[:, 0] >= 0.5) & (uv[:, 0] <= width - 0.5) & (uv[:, 1] >= 0.5) & (uv[:, 1] <= height - 0.5)
         inv_j, ok_j = sample_bilinear_stack(s.inverse, s.valid, s.shapes, fj, np.where(ok[:, None], uv, 0.5))
         d_j = 1.0 / np.where(ok_j, inv_j, 1.0)
@@ -61,7 +61,7 @@ def test_rows_match_the_array_arithmetic_bit_for_bit(views, gate):
     np.testing.assert_array_equal(rows.pair, samples.pair[ok])
     np.testing.assert_array_equal(rows.prior_j, d_j[ok])
     np.testing.assert_array_equal(rows.q, samples.rotated[ok, 2])
-    np.testing.assert_array_equal(rows.tz, samples.sample_trans[ok, 2])
+    np.testing.assert_array_equal(rows.tz, samples.trans[samples.pair[ok], 2])
     assert 0 < ok.sum() < ok.size and not np.isin(rows.pair, np.flatnonzero((samples.i == 5) | (samples.j == 5))).any()
 
 

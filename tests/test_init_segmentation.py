@@ -6,7 +6,7 @@ import numpy as np
 
 from lhgs.data.capture import Intrinsics
 from lhgs.geometry.convention import GL_TO_CV, backproject_zdepth
-from lhgs.init.mean_shift import assign_to_modes, mean_shift_modes
+from lhgs.init.mean_shift import assign_to_modes, bin_seeds, mean_shift_modes
 from lhgs.init.plane_segmentation import SegmentationConfig, segment_planes
 from tests.analytic_room import lighthouse_c2w, trace_box
 
@@ -40,3 +40,15 @@ def test_box_room_walls_are_separated():
         majority = sum(np.bincount(truth[seg.labels == k]).max() for k in range(seg.count))
         assert majority / labelled.sum() > 0.95
         assert seg.count >= len(np.unique(truth[np.bincount(truth, minlength=6)[truth] > 0.01 * truth.size]))
+
+
+def test_bin_seeds_match_numpy_unique_rows():
+    # The lexsort scan must give np.unique(axis=0)'s bins in its order: the seeds' order decides
+    # ties in the greedy mode merge.
+    rng = np.random.default_rng(7)
+    for size in (1, 2, 50, 3000):
+        samples = (rng.normal(size=(size, 4)) * 2.5).astype(np.float32)
+        bins, counts = np.unique(np.floor(samples / 0.7).astype(np.int64), axis=0, return_counts=True)
+        expected = ((bins[counts >= 2] + 0.5) * 0.7).astype(np.float32)
+        np.testing.assert_array_equal(bin_seeds(samples, 0.7, 2), expected)
+    assert bin_seeds(np.zeros((0, 4), np.float32), 0.7, 2).shape == (0, 4)

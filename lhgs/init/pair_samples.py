@@ -30,6 +30,8 @@ class PairRows:
     j: np.ndarray  # [P] frame j of each candidate pair
     kept: np.ndarray  # [P] bool: enough consistent samples for the pair to count
     pair: np.ndarray  # [N] candidate pair of each sample (kept pairs only)
+    frame_i: np.ndarray  # [N] frame i of each sample's pair
+    frame_j: np.ndarray  # [N] frame j of each sample's pair
     q: np.ndarray  # [N] z component of frame i's ray rotated into frame j
     prior_i: np.ndarray  # [N] frame i's prior at its sampled pixel
     prior_j: np.ndarray  # [N] frame j's prior where it lands
@@ -37,8 +39,10 @@ class PairRows:
 
     def log_ratios(self, x: np.ndarray) -> np.ndarray:
         """Log depth ratios [N] at x = (log alpha_t, b_t) interleaved [2F]."""
-        fi, fj = self.i[self.pair], self.j[self.pair]
-        alpha_i, b_i, alpha_j, b_j = np.exp(x[2 * fi]), x[2 * fi + 1], np.exp(x[2 * fj]), x[2 * fj + 1]
+        # One exp per frame, then gathered: elementwise, so the same values as per sample.
+        alpha, b = np.exp(x[0::2]), x[1::2]  # [F]
+        fi, fj = self.frame_i, self.frame_j
+        alpha_i, b_i, alpha_j, b_j = alpha[fi], b[fi], alpha[fj], b[fj]
         with np.errstate(invalid="ignore", divide="ignore"):
             return np.log(self.q * alpha_i * (self.prior_i + b_i) + self.tz) - np.log(alpha_j * (self.prior_j + b_j))
 
@@ -73,12 +77,8 @@ class PairSamples:
         self.rotated = np.concatenate(rotated) if pairs else np.zeros((0, 3))  # [N, 3]
         self.trans = np.array(trans).reshape(-1, 3)  # [P, 3] metres
         self.intrinsics = np.array(intrinsics).reshape(-1, 4)  # [P, 4] fx, fy, cx, cy of frame j (pixels)
-        # Per-sample copies of the per-pair constants, gathered once instead of at every pass.
         self.frame_i, self.frame_j = self.i[self.pair], self.j[self.pair]  # [N] frames of each sample
-        self.sample_trans = self.trans[self.pair]  # [N, 3] metres
-        self.q, self.tz = self.rotated[:, 2].copy(), self.sample_trans[:, 2].copy()  # [N] contiguous for the per-pass gathers
-        self.sample_intrinsics = self.intrinsics[self.pair].T.copy()  # [4, N] fx, fy, cx, cy (pixels)
-        self.sample_size = self.shapes[self.frame_j].T.copy()  # [2, N] frame j's (H, W)
+        self.q, self.tz = self.rotated[:, 2].copy(), self.trans[self.pair, 2]  # [N] contiguous for the per-pass gathers
         # Inverse depth is affine in pixel coordinates on a plane: interpolating it is exact there,
         # whereas interpolated depth is biased the same way in every pair (depth is convex).
         height, width = self.shapes.max(0) if len(views) else (0, 0)
@@ -95,30 +95,31 @@ class PairSamples:
         ``min_fraction`` of its sampled pixels (and 8) left is dropped whole."""
         pair = self.pair
         ok, d_j = np.empty(pair.size, bool), np.empty(pair.size)
-        _consistent_kernel(np.asarray(scale, np.float64), np.asarray(shift, np.float64), float(gate), self.frame_i, self.frame_j, self.prior_i, self.rotated, self.sample_trans, self.sample_intrinsics, self.sample_size, self.inverse, self.valid, self.shapes, ok, d_j)
-        kept = np.bincount(pair[ok], minlength=self.i.size) >= np.maximum(min_fraction * self.sampled, 8)
-        ok &= kept[pair]
-        return PairRows(self.i, self.j, kept, pair[ok], self.q[ok], self.prior_i[ok], d_j[ok], self.tz[ok])
+        _consistent_kernel(np.asarray(scale, np.float64), np.asarray(shift, np.float64), float(gate), pair, self.i, self.j, self.prior_i, self.rotated, self.trans, self.intrinsics, self.inverse, self.valid, self.shapes, ok, d_j)
+        kept, rows = _kept_rows(ok, pair, np.maximum(min_fraction * self.sampled, 8))
+        return PairRows(self.i, self.j, kept, pair[rows], self.frame_i[rows], self.frame_j[rows], self.q[rows], self.prior_i[rows], d_j[rows], self.tz[rows])
 
 
 # Compiled: the metric scale search evaluates about 250k samples per pass, 92 passes a run; numpy
-# spent 34 ms a pass on its two dozen full-length temporaries (docs/benchmarks.md).
+# spent 34 ms a pass on its two dozen full-length temporaries (docs/benchmarks.md). The pass is
+# memory-bound: the per-pair constants are read through each sample's pair, not copied per sample.
 @numba.njit(cache=True, parallel=True)
-def _consistent_kernel(scale, shift, gate, frame_i, frame_j, prior_i, rotated, trans, intrinsics, size, inverse, valid, shapes, ok, d_j):
+def _consistent_kernel(scale, shift, gate, pair, pair_i, pair_j, prior_i, rotated, trans, intrinsics, inverse, valid, shapes, ok, d_j):
     """Writes ``ok`` [N] (sample n lands inside frame j, on a valid prior, within the relative
     depth ``gate``) and ``d_j`` [N] (frame j's prior there, 1 where it has none) for scale, shift
-    [F]; frame_i, frame_j, prior_i [N]; rotated, trans [N, 3] (metres); intrinsics [4, N] (fx, fy,
-    cx, cy, pixels); size [2, N] (frame j's H, W); inverse, valid [F, H, W]; shapes [F, 2]."""
+    [F]; pair, prior_i [N]; rotated [N, 3]; per pair pair_i, pair_j [P], trans [P, 3] (metres) and
+    intrinsics [P, 4] (fx, fy, cx, cy of frame j, pixels); inverse, valid [F, H, W]; shapes [F, 2]."""
     for n in numba.prange(prior_i.size):
-        fi, fj = frame_i[n], frame_j[n]
+        p = pair[n]
+        fi, fj = pair_i[p], pair_j[p]
         z_i = scale[fi] * prior_i[n] + shift[fi]
-        x, y, z = rotated[n, 0] * z_i + trans[n, 0], rotated[n, 1] * z_i + trans[n, 1], rotated[n, 2] * z_i + trans[n, 2]
+        x, y, z = rotated[n, 0] * z_i + trans[p, 0], rotated[n, 1] * z_i + trans[p, 1], rotated[n, 2] * z_i + trans[p, 2]
         d_j[n], ok[n] = 1.0, False
         if not (np.isfinite(scale[fi]) and np.isfinite(scale[fj]) and z_i > 0 and z > 1e-6):
             continue
-        u = intrinsics[0, n] * x / z + intrinsics[2, n]
-        v = intrinsics[1, n] * y / z + intrinsics[3, n]
-        if not (u >= 0.5 and u <= size[1, n] - 0.5 and v >= 0.5 and v <= size[0, n] - 0.5):
+        u = intrinsics[p, 0] * x / z + intrinsics[p, 2]
+        v = intrinsics[p, 1] * y / z + intrinsics[p, 3]
+        if not (u >= 0.5 and u <= shapes[fj, 1] - 0.5 and v >= 0.5 and v <= shapes[fj, 0] - 0.5):
             continue
         inv, ok_j = bilinear_at(inverse, valid, shapes, fj, u, v)
         if not ok_j:
@@ -126,6 +127,25 @@ def _consistent_kernel(scale, shift, gate, frame_i, frame_j, prior_i, rotated, t
         d_j[n] = 1.0 / inv
         z_j = scale[fj] * d_j[n] + shift[fj]
         ok[n] = z_j > 0 and abs(z - z_j) <= gate * z_j
+
+
+@numba.njit(cache=True)
+def _kept_rows(ok, pair, min_count):
+    """(kept [P]: the pairs with at least ``min_count`` [P] samples ``ok`` [N]; rows [M]: the
+    ok samples of kept pairs, in order), in two passes instead of numpy's bincount, mask and
+    nonzero over full-length temporaries."""
+    count = np.zeros(min_count.size, np.int64)
+    for n in range(ok.size):
+        if ok[n]:
+            count[pair[n]] += 1
+    kept = count >= min_count
+    rows = np.empty(ok.size, np.int64)
+    size = 0
+    for n in range(ok.size):
+        if ok[n] and kept[pair[n]]:
+            rows[size] = n
+            size += 1
+    return kept, rows[:size]
 
 
 def group_median(values: np.ndarray, group: np.ndarray, count: int) -> np.ndarray:

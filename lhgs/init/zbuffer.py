@@ -23,19 +23,42 @@ def project_points(points_world: np.ndarray, normals_world: np.ndarray, viewmat:
     """Project ``points_world`` [N, 3] with unit ``normals_world`` [N, 3] (NaN rows: no plane)
     through the OpenCV world-to-camera ``viewmat`` [4, 4] and intrinsics ``K`` [3, 3]. A point is
     visible when it is within (1 + tolerance) of its pixel's nearest depth."""
+    # The rotation stays numpy's matrix product (its rounding is the reference); translation,
+    # projection and z-buffer run in one compiled pass instead of a dozen [N, 3] temporaries.
+    rotated = np.ascontiguousarray(points_world @ viewmat[:3, :3].T)
     depth = np.full(height * width, np.inf, dtype=np.float64)
-    rot, trans = viewmat[:3, :3], viewmat[:3, 3]
-    cam = points_world @ rot.T + trans
-    front = cam[:, 2] > 1e-9
-    cam, normals = cam[front], normals_world[front] @ rot.T
-    uv = np.stack([K[0, 0] * cam[:, 0] / cam[:, 2] + K[0, 2], K[1, 1] * cam[:, 1] / cam[:, 2] + K[1, 2]], axis=1)
-    cols, rows = np.floor(uv[:, 0]).astype(np.int64), np.floor(uv[:, 1]).astype(np.int64)
-    inside = (cols >= 0) & (cols < width) & (rows >= 0) & (rows < height)
-    pixel = rows[inside] * width + cols[inside]
-    cam, normals, uv = cam[inside], normals[inside], uv[inside]
-    np.minimum.at(depth, pixel, cam[:, 2])
-    visible = cam[:, 2] <= depth[pixel] * (1.0 + tolerance)
-    return Projection(depth.reshape(height, width), pixel[visible], uv[visible], cam[visible], normals[visible])
+    index, pixel, uv, cam = _zbuffer_kernel(rotated, np.asarray(viewmat[:3, 3], np.float64), np.asarray(K, np.float64), height, width, float(tolerance), depth)
+    normals = normals_world[index] @ viewmat[:3, :3].T
+    return Projection(depth.reshape(height, width), pixel, uv, cam, normals)
+
+
+@numba.njit(cache=True)
+def _zbuffer_kernel(rotated, trans, K, height, width, tolerance, depth):
+    """Camera positions rotated [N, 3] + trans [3] (metres) through K [3, 3]: fills the nearest
+    z-depth ``depth`` [H * W] and returns, for the visible points in input order, their index
+    [M], flat pixel [M], sub-pixel uv [M, 2] and camera position [M, 3]."""
+    n = rotated.shape[0]
+    cam, uv = np.empty((n, 3)), np.empty((n, 2))
+    pixel = np.full(n, -1, np.int64)  # -1: behind the camera or outside the image
+    for m in range(n):
+        x, y, z = rotated[m, 0] + trans[0], rotated[m, 1] + trans[1], rotated[m, 2] + trans[2]
+        if not z > 1e-9:
+            continue
+        u, v = K[0, 0] * x / z + K[0, 2], K[1, 1] * y / z + K[1, 2]
+        col, row = np.floor(u), np.floor(v)
+        if not (col >= 0 and col < width and row >= 0 and row < height):
+            continue
+        pixel[m] = int(row) * width + int(col)
+        cam[m, 0], cam[m, 1], cam[m, 2], uv[m, 0], uv[m, 1] = x, y, z, u, v
+        depth[pixel[m]] = min(depth[pixel[m]], z)
+    index = np.empty(n, np.int64)
+    count = 0
+    for m in range(n):
+        if pixel[m] >= 0 and cam[m, 2] <= depth[pixel[m]] * (1.0 + tolerance):
+            index[count] = m
+            count += 1
+    index = index[:count]
+    return index, pixel[index], uv[index], cam[index]
 
 
 def centre_depths(proj: Projection, K: np.ndarray, width: int, min_cos: float) -> np.ndarray:
