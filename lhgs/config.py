@@ -9,11 +9,12 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
-import tomllib
 import types
 import typing
 from pathlib import Path
 from typing import Any, TypeVar
+
+import tomllib
 
 from lhgs.errors import ConfigError
 
@@ -43,6 +44,23 @@ def from_dict(cls: type[T], data: dict[str, Any], source: str = "<dict>", prefix
         except ValueError as err:
             raise ConfigError(source, prefix.rstrip(".") or cls.__name__, str(err)) from None
     return obj
+
+
+def require_positive(cfg: Any, *names: str) -> None:
+    """Raise ValueError naming the first of ``cfg``'s fields ``names`` that is not > 0 (None passes)."""
+    _require(cfg, names, lambda v: v > 0, "must be positive")
+
+
+def require_non_negative(cfg: Any, *names: str) -> None:
+    """Raise ValueError naming the first of ``cfg``'s fields ``names`` that is < 0 (None passes)."""
+    _require(cfg, names, lambda v: v >= 0, "must be >= 0")
+
+
+def _require(cfg: Any, names: tuple[str, ...], ok: Any, problem: str) -> None:
+    for name in names:
+        value = getattr(cfg, name)
+        if value is not None and not ok(value):
+            raise ValueError(f"{name} = {value}: {problem}")
 
 
 def load_toml(cls: type[T], path: str | Path) -> T:

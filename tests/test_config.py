@@ -5,7 +5,7 @@ from typing import Literal
 
 import pytest
 
-from lhgs.config import config_hash, from_dict, load_toml, to_dict
+from lhgs.config import config_hash, from_dict, load_toml, require_non_negative, require_positive, to_dict
 from lhgs.errors import ConfigError
 from lhgs.registry import REGISTRY, build_config, register
 
@@ -76,3 +76,12 @@ def test_registry_builds_entries_by_name():
             build_config("tone", {"name": "test_affine", "lrr": 1})
     finally:
         REGISTRY["tone"].pop("test_affine")
+
+
+def test_range_checks_name_the_first_bad_field():
+    cfg = Outer(steps=0, label=None)
+    with pytest.raises(ValueError, match=r"^steps = 0: must be positive$"):
+        require_positive(cfg, "label", "steps")  # None passes: an optional field left unset
+    require_non_negative(cfg, "steps")
+    with pytest.raises(ValueError, match=r"^radius_m = -0.5: must be >= 0$"):
+        require_non_negative(Inner(radius_m=-0.5), "radius_m")

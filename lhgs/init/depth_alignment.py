@@ -13,6 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from lhgs.config import require_non_negative, require_positive
+
 
 @dataclass(frozen=True)
 class AlignmentConfig:
@@ -29,12 +31,10 @@ class AlignmentConfig:
     min_relative_spread: float = 0.02
 
     def validate(self) -> None:
-        if self.iterations < 0:
-            raise ValueError(f"iterations = {self.iterations}: must be >= 0")
+        require_non_negative(self, "iterations")
         if not 0.0 <= self.min_overlap_fraction <= 1.0:
             raise ValueError(f"min_overlap_fraction = {self.min_overlap_fraction}: must lie in [0, 1]")
-        if self.min_relative_spread <= 0:
-            raise ValueError(f"min_relative_spread = {self.min_relative_spread}: must be positive")
+        require_positive(self, "min_relative_spread")
 
 
 def is_singular(prior: np.ndarray, min_relative_spread: float) -> bool:

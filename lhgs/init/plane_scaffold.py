@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from lhgs.config import require_non_negative, require_positive
 from lhgs.data.capture import TRANSFORMS, Capture, Intrinsics
 from lhgs.errors import CaptureError
 from lhgs.geometry.convention import backproject_zdepth, normals_gl_to_cv
@@ -74,12 +75,10 @@ class PlaneScaffold:
     max_overlap_disagreement: float = 0.1
 
     def validate(self) -> None:
-        if self.occlusion_tolerance < 0:
-            raise ValueError(f"occlusion_tolerance = {self.occlusion_tolerance}: must be >= 0")
+        require_non_negative(self, "occlusion_tolerance")
         if self.target_points < 1:
             raise ValueError(f"target_points = {self.target_points}: must be >= 1")
-        if self.max_overlap_disagreement <= 0:
-            raise ValueError(f"max_overlap_disagreement = {self.max_overlap_disagreement}: must be positive")
+        require_positive(self, "max_overlap_disagreement")
 
     def run(self, capture: Capture) -> InitResult:
         start = time.perf_counter()

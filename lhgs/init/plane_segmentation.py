@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from lhgs.config import require_positive
 from lhgs.init.mean_shift import assign_to_modes, mean_shift_modes
 
 
@@ -44,9 +45,7 @@ class SegmentationConfig:
     seed: int = 0
 
     def validate(self) -> None:
-        for name in ("normal_bandwidth", "offset_bandwidth", "max_assign_distance"):
-            if getattr(self, name) <= 0:
-                raise ValueError(f"{name} = {getattr(self, name)}: must be positive")
+        require_positive(self, "normal_bandwidth", "offset_bandwidth", "max_assign_distance")
         if self.samples < 1 or self.iterations < 0 or self.min_bin_count < 1 or self.min_mode_support < 1:
             raise ValueError("samples, min_bin_count and min_mode_support must be >= 1, iterations >= 0")
         if not 0.0 <= self.min_segment_fraction < 1.0:

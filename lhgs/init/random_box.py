@@ -8,6 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from lhgs.config import require_positive
 from lhgs.data.capture import Capture
 from lhgs.geometry.convention import invert_rigid
 from lhgs.init.base import InitResult, PointCloud
@@ -35,8 +36,7 @@ class RandomBox:
     def validate(self) -> None:
         if self.num_points < 1:
             raise ValueError(f"num_points = {self.num_points}: must be >= 1")
-        if self.margin_m is not None and self.margin_m <= 0:
-            raise ValueError(f"margin_m = {self.margin_m}: must be positive")
+        require_positive(self, "margin_m")
         if not 0.0 < self.depth_percentile <= 100.0:
             raise ValueError(f"depth_percentile = {self.depth_percentile}: must lie in (0, 100]")
 

@@ -13,6 +13,8 @@ import dataclasses
 import math
 from dataclasses import dataclass, field
 
+from lhgs.config import require_non_negative, require_positive
+
 
 @dataclass
 class SweepConfig:
@@ -37,13 +39,10 @@ class SweepConfig:
     def validate(self) -> None:
         if not 0.0 < self.sweep_deg <= 360.0:
             raise ValueError(f"sweep_deg = {self.sweep_deg}: must be in (0, 360]")
-        if self.radius_m is not None and self.radius_m < 0:
-            raise ValueError(f"radius_m = {self.radius_m}: must be >= 0")
         if not 10.0 <= self.hfov_deg <= 150.0:
             raise ValueError(f"hfov_deg = {self.hfov_deg}: must be in [10, 150]")
-        if self.yaw_rate_deg_per_s <= 0:
-            raise ValueError(f"yaw_rate_deg_per_s = {self.yaw_rate_deg_per_s}: must be positive")
-        _non_negative(self, "height_jitter_m", "pitch_jitter_deg")
+        require_positive(self, "yaw_rate_deg_per_s")
+        require_non_negative(self, "radius_m", "height_jitter_m", "pitch_jitter_deg")
 
 
 @dataclass
@@ -66,9 +65,8 @@ class ExposureConfig:
     def validate(self) -> None:
         if not 0.0 <= self.strength <= 1.0:
             raise ValueError(f"strength = {self.strength}: must be in [0, 1]")
-        if self.target_luminance <= 0:
-            raise ValueError(f"target_luminance = {self.target_luminance}: must be positive")
-        _non_negative(self, "lag_s", "wb_walk_per_sqrt_s")
+        require_positive(self, "target_luminance")
+        require_non_negative(self, "lag_s", "wb_walk_per_sqrt_s")
 
 
 @dataclass
@@ -83,7 +81,7 @@ class DriftConfig:
     rotation_deg_per_s: float = 0.2
 
     def validate(self) -> None:
-        _non_negative(self, "translation_m_per_s", "rotation_deg_per_s")
+        require_non_negative(self, "translation_m_per_s", "rotation_deg_per_s")
 
 
 @dataclass
@@ -112,7 +110,7 @@ class DepthPriorConfig:
             raise ValueError(f"shift_range = {self.shift_range}: need low <= high")
         if not 0 <= self.lowfreq_rel < 1:
             raise ValueError(f"lowfreq_rel = {self.lowfreq_rel}: must be in [0, 1)")
-        _non_negative(self, "object_offset_m", "noise_rel", "edge_blur_sigma_frac")
+        require_non_negative(self, "object_offset_m", "noise_rel", "edge_blur_sigma_frac")
 
 
 @dataclass
@@ -131,7 +129,7 @@ class NormalPriorConfig:
     def validate(self) -> None:
         if not 0 <= self.noise_deg < 60:
             raise ValueError(f"noise_deg = {self.noise_deg}: must be in [0, 60)")
-        _non_negative(self, "blur_sigma_frac", "noise_corr_sigma_frac")
+        require_non_negative(self, "blur_sigma_frac", "noise_corr_sigma_frac")
 
 
 @dataclass
@@ -175,9 +173,3 @@ class SynthConfig:
         )
         return dataclasses.replace(cfg, **overrides)
 
-
-def _non_negative(cfg: object, *names: str) -> None:
-    for name in names:
-        value = getattr(cfg, name)
-        if value < 0:
-            raise ValueError(f"{name} = {value}: must be >= 0")
