@@ -36,6 +36,9 @@ class PairRows:
     prior_i: np.ndarray  # [N] frame i's prior at its sampled pixel
     prior_j: np.ndarray  # [N] frame j's prior where it lands
     tz: np.ndarray  # [N] z component of the pair's relative translation, metres
+    xy_i: np.ndarray  # [N, 2] the sample's position in frame i, normalised camera coordinates
+    xy_j: np.ndarray  # [N, 2] where it lands in frame j, normalised camera coordinates
+    grad_j: np.ndarray | None = None  # [N, 2] d prior_j / d (u, v) there (prior units per pixel), if asked
 
     def log_ratios(self, x: np.ndarray) -> np.ndarray:
         """Log depth ratios [N] at x = (log alpha_t, b_t) interleaved [2F]."""
@@ -50,14 +53,14 @@ class PairRows:
 class PairSamples:
     """Frame i's every ``stride``-th pixel (rows and columns) of each pair (i, j) in ``pairs``."""
 
-    def __init__(self, views: list["FrameView"], pairs: list[tuple[int, int]], stride: int):
+    def __init__(self, views: list[FrameView], pairs: list[tuple[int, int]], stride: int):
         self.i = np.array([p[0] for p in pairs], dtype=np.int64)  # [P]
         self.j = np.array([p[1] for p in pairs], dtype=np.int64)  # [P]
         self.sampled = np.zeros(len(pairs))  # [P] frame i's sampled pixels, positive prior or not
         self.shapes = np.array([v.prior.shape for v in views], dtype=np.int64).reshape(-1, 2)  # [F, 2] (H, W)
         # [F] median positive prior (prior units), NaN: none; every alignment starts from it.
         self.prior_median = np.array([np.median(v.prior[v.prior > 0]) if (v.prior > 0).any() else np.nan for v in views])
-        pair, prior_i, rotated, trans, intrinsics = [], [], [], [], []
+        pair, prior_i, rotated, trans, intrinsics, xy = [], [], [], [], [], []
         for k, (i, j) in enumerate(pairs):
             a, b = views[i], views[j]
             h, w = a.prior.shape
@@ -69,12 +72,14 @@ class PairSamples:
             relative = b.viewmat @ invert_rigid(a.viewmat)
             pair.append(np.full(int(keep.sum()), k))
             prior_i.append(d_i[keep])
+            xy.append(rays[:, :2])
             rotated.append(rays @ relative[:3, :3].T)  # camera-i rays in camera j's axes
             trans.append(relative[:3, 3])
             intrinsics.append((b.K[0, 0], b.K[1, 1], b.K[0, 2], b.K[1, 2]))
         self.pair = np.concatenate(pair) if pairs else np.zeros(0, np.int64)  # [N]
         self.prior_i = np.concatenate(prior_i) if pairs else np.zeros(0)  # [N] prior units
         self.rotated = np.concatenate(rotated) if pairs else np.zeros((0, 3))  # [N, 3]
+        self.xy_i = np.concatenate(xy) if pairs else np.zeros((0, 2))  # [N, 2] normalised camera coordinates in frame i
         self.trans = np.array(trans).reshape(-1, 3)  # [P, 3] metres
         self.intrinsics = np.array(intrinsics).reshape(-1, 4)  # [P, 4] fx, fy, cx, cy of frame j (pixels)
         self.frame_i, self.frame_j = self.i[self.pair], self.j[self.pair]  # [N] frames of each sample
@@ -89,24 +94,35 @@ class PairSamples:
             self.valid[f, :h, :w] = v.prior > 0
             self.inverse[f, :h, :w][self.valid[f, :h, :w]] = 1.0 / v.prior[v.prior > 0]
 
-    def rows(self, scale: np.ndarray, shift: np.ndarray, gate: float, min_fraction: float) -> PairRows:
+    def rows(self, scale: np.ndarray, shift: np.ndarray, gate: float, min_fraction: float, trans: np.ndarray | None = None, crease_rel: float | None = None) -> PairRows:
         """The samples frame j sees consistently under the scales and shifts [F] (depth = scale *
         prior + shift): relative depth difference at most ``gate``; a pair with fewer than
-        ``min_fraction`` of its sampled pixels (and 8) left is dropped whole."""
+        ``min_fraction`` of its sampled pixels (and 8) left is dropped whole. ``trans`` [P, 3]
+        (metres): the pairs' relative translations if not the device poses'. ``crease_rel``: also
+        frame j's prior gradient where each sample lands, and only samples landing where frame
+        j's inverse prior is locally affine (second differences over one pixel at most this share
+        of it), off edges and creases."""
         pair = self.pair
-        ok, d_j = np.empty(pair.size, bool), np.empty(pair.size)
-        _consistent_kernel(np.asarray(scale, np.float64), np.asarray(shift, np.float64), float(gate), pair, self.i, self.j, self.prior_i, self.rotated, self.trans, self.intrinsics, self.inverse, self.valid, self.shapes, ok, d_j)
+        trans = self.trans if trans is None else np.ascontiguousarray(trans, np.float64)
+        ok, d_j, xy_j = np.empty(pair.size, bool), np.empty(pair.size), np.empty((pair.size, 2))
+        local = crease_rel is not None
+        grad_j = np.zeros((pair.size if local else 0, 2))
+        _consistent_kernel(np.asarray(scale, np.float64), np.asarray(shift, np.float64), float(gate), pair, self.i, self.j, self.prior_i, self.rotated, trans, self.intrinsics, self.inverse, self.valid, self.shapes, ok, d_j, xy_j, local, float(crease_rel or 0.0), grad_j)
         kept, rows = _kept_rows(ok, pair, np.maximum(min_fraction * self.sampled, 8))
-        return PairRows(self.i, self.j, kept, pair[rows], self.frame_i[rows], self.frame_j[rows], self.q[rows], self.prior_i[rows], d_j[rows], self.tz[rows])
+        tz = self.tz[rows] if trans is self.trans else trans[pair[rows], 2]
+        return PairRows(self.i, self.j, kept, pair[rows], self.frame_i[rows], self.frame_j[rows], self.q[rows], self.prior_i[rows], d_j[rows], tz, self.xy_i[rows], xy_j[rows], grad_j[rows] if local else None)
 
 
 # Compiled: the metric scale search evaluates about 250k samples per pass, 92 passes a run; numpy
 # spent 34 ms a pass on its two dozen full-length temporaries (docs/benchmarks.md). The pass is
 # memory-bound: the per-pair constants are read through each sample's pair, not copied per sample.
 @numba.njit(cache=True, parallel=True)
-def _consistent_kernel(scale, shift, gate, pair, pair_i, pair_j, prior_i, rotated, trans, intrinsics, inverse, valid, shapes, ok, d_j):
+def _consistent_kernel(scale, shift, gate, pair, pair_i, pair_j, prior_i, rotated, trans, intrinsics, inverse, valid, shapes, ok, d_j, xy_j, local, crease_rel, grad_j):
     """Writes ``ok`` [N] (sample n lands inside frame j, on a valid prior, within the relative
-    depth ``gate``) and ``d_j`` [N] (frame j's prior there, 1 where it has none) for scale, shift
+    depth ``gate``), ``d_j`` [N] (frame j's prior there, 1 where it has none) and ``xy_j`` [N, 2]
+    (where it lands, normalised camera coordinates of frame j), and with ``local`` ``grad_j``
+    [N, 2] (frame j's prior gradient there by central differences; not ok where a neighbour has
+    no prior or the landing sits on a crease, see PairSamples.rows) for scale, shift
     [F]; pair, prior_i [N]; rotated [N, 3]; per pair pair_i, pair_j [P], trans [P, 3] (metres) and
     intrinsics [P, 4] (fx, fy, cx, cy of frame j, pixels); inverse, valid [F, H, W]; shapes [F, 2]."""
     for n in numba.prange(prior_i.size):
@@ -114,11 +130,12 @@ def _consistent_kernel(scale, shift, gate, pair, pair_i, pair_j, prior_i, rotate
         fi, fj = pair_i[p], pair_j[p]
         z_i = scale[fi] * prior_i[n] + shift[fi]
         x, y, z = rotated[n, 0] * z_i + trans[p, 0], rotated[n, 1] * z_i + trans[p, 1], rotated[n, 2] * z_i + trans[p, 2]
-        d_j[n], ok[n] = 1.0, False
+        d_j[n], ok[n], xy_j[n, 0], xy_j[n, 1] = 1.0, False, 0.0, 0.0
         if not (np.isfinite(scale[fi]) and np.isfinite(scale[fj]) and z_i > 0 and z > 1e-6):
             continue
         u = intrinsics[p, 0] * x / z + intrinsics[p, 2]
         v = intrinsics[p, 1] * y / z + intrinsics[p, 3]
+        xy_j[n, 0], xy_j[n, 1] = x / z, y / z
         if not (u >= 0.5 and u <= shapes[fj, 1] - 0.5 and v >= 0.5 and v <= shapes[fj, 0] - 0.5):
             continue
         inv, ok_j = bilinear_at(inverse, valid, shapes, fj, u, v)
@@ -127,6 +144,18 @@ def _consistent_kernel(scale, shift, gate, pair, pair_i, pair_j, prior_i, rotate
         d_j[n] = 1.0 / inv
         z_j = scale[fj] * d_j[n] + shift[fj]
         ok[n] = z_j > 0 and abs(z - z_j) <= gate * z_j
+        if local and ok[n]:
+            right, ok_r = bilinear_at(inverse, valid, shapes, fj, u + 1.0, v)
+            left, ok_l = bilinear_at(inverse, valid, shapes, fj, u - 1.0, v)
+            down, ok_d = bilinear_at(inverse, valid, shapes, fj, u, v + 1.0)
+            up, ok_u = bilinear_at(inverse, valid, shapes, fj, u, v - 1.0)
+            # Inverse depth is affine in the pixel position on a plane: a second difference above
+            # the tolerance is an edge or a crease, where the interpolation mixes two surfaces.
+            bent = max(abs(right + left - 2.0 * inv), abs(down + up - 2.0 * inv)) > crease_rel * inv
+            ok[n] = ok_r and ok_l and ok_d and ok_u and not bent
+            # d prior = -d inverse * prior^2
+            grad_j[n, 0] = -0.5 * (right - left) * d_j[n] * d_j[n]
+            grad_j[n, 1] = -0.5 * (down - up) * d_j[n] * d_j[n]
 
 
 @numba.njit(cache=True)

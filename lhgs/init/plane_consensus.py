@@ -139,12 +139,13 @@ def _observe(k: int, frame: SegmentedFrame, scale: float, shift: float, cfg: Con
     for label in np.unique(frame.labels[frame.labels >= 0]):
         pixels = np.flatnonzero((frame.labels == label) & (frame.prior > 0))[:: cfg.pixel_step]
         depth = scale * frame.prior[pixels] + shift
-        plane = accepted_plane(frame.rays[pixels], frame.normals[pixels], depth, plane_cfg)
-        if plane is None:
+        found = accepted_plane(frame.rays[pixels], frame.normals[pixels], depth, plane_cfg)
+        if found is None:
             continue
-        cam = frame.rays[pixels] * depth[:, None]
-        world = (cam[depth > 0] - trans) @ rot  # rot^T applied to rows
-        out.append(_Observation(k, int(label), rot.T @ plane.normal, world.mean(0), float(np.median(depth[depth > 0])), world))
+        plane, on = found
+        cam = frame.rays[pixels[on]] * depth[on, None]
+        world = (cam - trans) @ rot  # rot^T applied to rows
+        out.append(_Observation(k, int(label), rot.T @ plane.normal, world.mean(0), float(np.median(depth[on])), world))
     return out
 
 

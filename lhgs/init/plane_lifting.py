@@ -40,6 +40,22 @@ class PlaneConfig:
     # alignment (5 %, above the few per cent a prior's warp leaves, far below a collapsed fit);
     # a larger change means the overlap holds another surface, and the frame's alignment is kept.
     max_refine_rel: float = 0.05
+    # A segment's pixel is on its plane when its aligned point lies within this share of its
+    # depth of the plane (and its prior normal within max_normal_angle_deg); the rest of the
+    # segment (a lamp or a sofa the segmentation merged into the wall behind it) keeps its own
+    # depth. 2.5 % is above what a prior's few-per-cent warp leaves about a wall's fitted plane,
+    # below the 10 % and more that furniture stands off a wall at room depths.
+    inlier_tolerance_rel: float = 0.025
+    # ... and the segment is a plane only when at least this share of its pixels is on it:
+    # below, the plane is not the segment's main surface but a part of a mixed one.
+    min_inlier_share: float = 0.5
+    # Trimmed refits (fit, keep the inliers, refit): 3 settle the inlier set of a wall with an
+    # object in front, starting from the fit to all pixels whose normal agrees.
+    trim_iterations: int = 3
+    # A pixel's prior normal must lie within this angle (degrees) of the plane normal to be on it:
+    # looser than the segment's median test (max_normal_angle_deg), since single prior normals are
+    # noisier than their median; tight enough to keep a ball's or a lamp's sides off a wall.
+    max_pixel_normal_angle_deg: float = 30.0
 
     def validate(self) -> None:
         if not 0.0 <= self.min_spread_ratio <= 1.0:
@@ -48,6 +64,8 @@ class PlaneConfig:
             raise ValueError(f"min_overlap_px = {self.min_overlap_px}: a scale and a shift need >= 2 pixels")
         if self.max_rms_fraction <= 0 or not 0 < self.max_normal_angle_deg <= 180:
             raise ValueError("max_rms_fraction must be positive and max_normal_angle_deg in (0, 180]")
+        if self.inlier_tolerance_rel <= 0 or not 0 < self.min_inlier_share <= 1 or self.trim_iterations < 0:
+            raise ValueError("inlier_tolerance_rel must be positive, min_inlier_share in (0, 1], trim_iterations >= 0")
         if not 0.0 <= self.min_incidence_cos < 1.0:
             raise ValueError(f"min_incidence_cos = {self.min_incidence_cos}: must lie in [0, 1)")
 
@@ -110,11 +128,17 @@ def lift_frame(inp: FrameInputs, seg_cfg: SegmentationConfig, plane_cfg: PlaneCo
         if plane is None:
             scale, shift = _plane_alignment(inp, pixels, match_label == label, plane_cfg, align_cfg) if inp.refine else (inp.scale, inp.shift)
             plane_depth = scale * inp.prior[pixels] + shift
-            plane = accepted_plane(inp.rays[pixels], inp.normals[pixels], plane_depth, plane_cfg)
-        if plane is None:
+            found = accepted_plane(inp.rays[pixels], inp.normals[pixels], plane_depth, plane_cfg)
+        else:
+            plane_depth = depth[pixels]
+            found = plane, plane_inliers(inp.rays[pixels], inp.normals[pixels], plane_depth, plane, plane_cfg)
+        if found is None:
             lift.depth[pixels] = np.where(plane_depth > 0, plane_depth, np.nan)
             lift.rejected_planes += 1
             continue
+        plane, on = found
+        lift.depth[pixels[~on]] = np.where(plane_depth[~on] > 0, plane_depth[~on], np.nan)
+        pixels = pixels[on]
         lifted = lift_onto_plane(inp.rays[pixels], plane, plane_cfg.min_incidence_cos)
         lift.grazing_pixels += int(np.isnan(lifted).sum())
         lift.depth[pixels] = lifted
@@ -146,17 +170,39 @@ def _moves_little(inp: FrameInputs, pixels: np.ndarray, fit: tuple[float, float]
     return abs(fit[0] * median + fit[1] - frame_depth) <= max_rel * abs(frame_depth)
 
 
-def accepted_plane(rays: np.ndarray, normals: np.ndarray, depth: np.ndarray, cfg: PlaneConfig) -> Plane | None:
-    """The plane (camera axes) through a segment's points, its pixels' rays [N, 3] (z = 1) at
-    aligned z-depths [N] (metres), or None if the segment is not planar; normals [N, 3]: its
-    unit prior normals."""
-    positive = depth > 0
-    if positive.sum() < 3:
+def accepted_plane(rays: np.ndarray, normals: np.ndarray, depth: np.ndarray, cfg: PlaneConfig) -> tuple[Plane, np.ndarray] | None:
+    """The main plane (camera axes) of a segment and its pixels on it [N] (bool), from its pixels'
+    rays [N, 3] (z = 1) at aligned z-depths [N] (metres) and unit prior normals [N, 3]; None if the
+    segment has no plane: too few pixels on one, or those on it not flat (rms) or not facing its way.
+
+    A trimmed fit: a segment from mean-shift on depth and normals often holds, beside its wall, an
+    object in front of it whose normals face the same way, and a least-squares plane through both
+    fits neither: the fit is repeated on the pixels within ``inlier_tolerance_rel`` of the last plane.
+    """
+    points = rays * depth[:, None]
+    on = depth > 0
+    if on.sum() < 3:
         return None
-    plane = fit_plane(rays[positive] * depth[positive, None])
-    if plane.rms_m > cfg.max_rms_fraction * float(np.median(depth[positive])):
+    plane = fit_plane(points[on])
+    for _ in range(cfg.trim_iterations):
+        on = plane_inliers(rays, normals, depth, plane, cfg)
+        if on.sum() < 3:
+            return None
+        plane = fit_plane(points[on])
+    on = plane_inliers(rays, normals, depth, plane, cfg)
+    if on.sum() < max(3, cfg.min_inlier_share * len(depth)):
         return None
-    cos = np.clip(normals @ plane.normal, -1.0, 1.0)
+    if plane.rms_m > cfg.max_rms_fraction * float(np.median(depth[on])):
+        return None
+    cos = np.clip(normals[on] @ plane.normal, -1.0, 1.0)
     if np.degrees(np.median(np.arccos(cos))) > cfg.max_normal_angle_deg:
         return None
-    return plane
+    return plane, on
+
+
+def plane_inliers(rays: np.ndarray, normals: np.ndarray, depth: np.ndarray, plane: Plane, cfg: PlaneConfig) -> np.ndarray:
+    """[N] bool: pixels (rays [N, 3], aligned z-depths [N] in metres, prior normals [N, 3]) whose
+    point lies within ``inlier_tolerance_rel`` of its depth of ``plane`` and whose normal agrees."""
+    distance = np.abs((rays * depth[:, None]) @ plane.normal - plane.offset)
+    facing = normals @ plane.normal >= np.cos(np.radians(cfg.max_pixel_normal_angle_deg))
+    return (depth > 0) & (distance <= cfg.inlier_tolerance_rel * depth) & facing

@@ -26,16 +26,46 @@ from lhgs.data.capture import TRANSFORMS, Capture, Intrinsics
 from lhgs.errors import CaptureError
 from lhgs.geometry.convention import backproject_zdepth, normals_gl_to_cv
 from lhgs.init.base import InitResult
-from lhgs.init.depth_alignment import AlignmentConfig, fit_l1_shift, is_singular
-from lhgs.init.global_alignment import FrameView, GlobalAlignment, GlobalAlignmentConfig, align_frames
+from lhgs.init.depth_alignment import (
+    AlignmentConfig,
+    fit_l1_shift,
+    fit_least_squares,
+    is_singular,
+)
+from lhgs.init.global_alignment import (
+    FrameView,
+    GlobalAlignment,
+    GlobalAlignmentConfig,
+    align_frames,
+)
 from lhgs.init.metric_scale import MetricScaleConfig, estimate_metric_scale
 from lhgs.init.planar_shift import ShiftConfig, fit_planar_shift
-from lhgs.init.plane_consensus import Consensus, ConsensusConfig, SegmentedFrame, plane_consensus
-from lhgs.init.plane_lifting import FrameInputs, FrameLift, Matches, PlaneConfig, lift_frame
+from lhgs.init.plane_consensus import (
+    Consensus,
+    ConsensusConfig,
+    SegmentedFrame,
+    plane_consensus,
+)
+from lhgs.init.plane_lifting import (
+    FrameInputs,
+    FrameLift,
+    Matches,
+    PlaneConfig,
+    accepted_plane,
+    lift_frame,
+)
 from lhgs.init.plane_segmentation import SegmentationConfig, segment_planes
 from lhgs.init.scaffold_points import ScaffoldPoints
 from lhgs.init.voxel import downsample_to_count
-from lhgs.init.zbuffer import Projection, centre_depths, fill_gaps, project_points, sample_bilinear
+from lhgs.init.warp_alignment import WarpAlignmentConfig, refine_with_warps
+from lhgs.init.warp_planarity import PlaneSamples
+from lhgs.init.zbuffer import (
+    Projection,
+    centre_depths,
+    fill_gaps,
+    project_points,
+    sample_bilinear,
+)
 from lhgs.registry import register
 
 
@@ -54,6 +84,11 @@ class PlaneScaffold:
     # arbitrary and the parallax is then inconsistent across every pair. False: frame 0's prior
     # sets the scale (the paper's step 0; right for a metric prior).
     metric_scale: bool = True
+    # True refines all frames' scales and shifts jointly with a smooth warp per frame
+    # (lhgs.init.warp_alignment): one scale and shift per frame leave each frame's tilt, which
+    # chained over a sweep drifts the scales by several per cent.
+    warp_alignment: bool = True
+    warp: WarpAlignmentConfig = field(default_factory=WarpAlignmentConfig)
     # True lifts each segment onto its multi-view consensus plane (lhgs.init.plane_consensus, an
     # extension of the paper's step 3: each frame's prior warp averaged over the frames that see
     # a plane) and realigns frames to those planes; False: the paper-literal per-frame planes,
@@ -92,15 +127,20 @@ class PlaneScaffold:
             stats.warnings.append("no normal prior in the capture: planes are skipped")
         frames = [self._prepare(capture, i, use_planes, stats) for i in indices]
         solved = self._align([f.view for f in frames], stats)
+        if self.warp_alignment:
+            solved = self._unwarp(capture, frames, solved)
         consensus = self._consensus(frames, solved) if use_planes and self.plane_consensus else None
         if consensus is not None:
             solved.scale, solved.shift = consensus.scale, consensus.shift
             stats.consensus_planes, stats.consensus_observations = consensus.physical_planes, consensus.observations
         points = ScaffoldPoints()
-        scale, shift = 1.0, 0.0
+        scale, shift = 1.0, 0.0  # the last frame's alignment of its raw prior, for the fallbacks
         for k, (i, frame) in enumerate(zip(indices, frames)):
             intr, viewmat = capture.frames[i].intrinsics, capture.frames[i].viewmat
             proj = project_points(points.means(), points.normals(), viewmat, intr.K(), intr.height, intr.width, self.occlusion_tolerance)
+            fallback = (k > 0 and frame.singular) or not solved.constrained[k]
+            if fallback:
+                frame.use_raw_prior()  # the fallbacks carry a raw prior's alignment over
             matches = self._matches(proj, intr, frame.prior, frame.positive, frame.normals)
             refine = True
             if k > 0 and frame.singular:
@@ -114,14 +154,16 @@ class PlaneScaffold:
             if reason:
                 stats.fallback_frames[str(i)] = reason
             stats.frame_indices.append(i)
-            stats.frame_scale.append(scale)
-            stats.frame_shift.append(shift)
+            raw_scale, raw_shift = frame.raw_alignment(scale, shift)
+            stats.frame_scale.append(raw_scale)
+            stats.frame_shift.append(raw_shift)
             valid = frame.positive & (scale * frame.prior + shift > 0)
             normals = frame.normals if use_planes else np.zeros_like(frame.rays)
             planes = consensus.planes[k] if consensus is not None else None  # empty for frames it left out
             inputs = FrameInputs(frame.prior, valid, normals, frame.rays, matches, scale, shift, frame.labels, refine, planes)
             lift = lift_frame(inputs, self.segmentation, self.planes, self.alignment, use_planes)
             stats.add(lift)
+            scale, shift = raw_scale, raw_shift
             new = self._newly_observed(lift.depth, fill_gaps(proj.depth).ravel())
             points.add(lift, new, frame.rays, viewmat, capture.image(i).reshape(-1, 3), i)
         cloud = points.cloud()
@@ -135,7 +177,7 @@ class PlaneScaffold:
         stats.time_s = time.perf_counter() - start
         return InitResult(cloud, None, stats.as_dict(len(cloud)))
 
-    def _prepare(self, capture: Capture, i: int, use_planes: bool, stats: "_ScaffoldStats") -> "_Frame":
+    def _prepare(self, capture: Capture, i: int, use_planes: bool, stats: _ScaffoldStats) -> _Frame:
         """Frame i's prior, rays, normals, plane segments and own shift estimate (planar_shift)."""
         frame = capture.frames[i]
         intr = frame.intrinsics
@@ -157,9 +199,9 @@ class PlaneScaffold:
             fit = fit_planar_shift(prior, labels, rays, normals, self.planar_shift)
             planar = fit.shift if fit.conditioned else planar
         view = FrameView(np.where(positive, prior, 0.0).reshape(intr.height, intr.width), intr.K(), frame.viewmat, planar, bool(positive.any()))
-        return _Frame(prior, positive, rays, normals, labels, view, singular)
+        return _Frame(prior, positive, rays, normals, labels, view, singular, frame.viewmat)
 
-    def _align(self, views: list[FrameView], stats: "_ScaffoldStats") -> GlobalAlignment:
+    def _align(self, views: list[FrameView], stats: _ScaffoldStats) -> GlobalAlignment:
         """Every frame's global scale and shift, at the metric scale when ``metric_scale``."""
         if not self.metric_scale:
             return align_frames(views, self.global_alignment)
@@ -167,11 +209,40 @@ class PlaneScaffold:
         stats.metric_scale, stats.metric_inconsistency = found.scale, found.inconsistency
         return found.alignment
 
-    def _consensus(self, frames: list["_Frame"], solved: GlobalAlignment) -> Consensus:
+    def _unwarp(self, capture: Capture, frames: list[_Frame], solved: GlobalAlignment) -> GlobalAlignment:
+        """Every frame's prior replaced by its warp-corrected, shifted one and its pose by the
+        centre-corrected one (lhgs.init.warp_alignment): depth is then its scale times that prior
+        (shift 0) for every later step."""
+        times = [capture.frames[i].timestamp for i in capture.train_indices]
+        segments = [seg for k, f in enumerate(frames) if solved.constrained[k] for seg in self._plane_samples(k, f, solved.scale[k], solved.shift[k])]
+        warped = refine_with_warps([f.view for f in frames], solved, self.global_alignment, self.warp, None if None in times else np.array(times), segments, fix_reference=not self.metric_scale)
+        for k, frame in enumerate(frames):
+            if np.isfinite(warped.scale[k]):
+                corrected = np.exp(warped.grids[k].log_factor(warped.nodes[k], frame.rays[:, :2])) * (frame.prior + warped.shift[k])
+                frame.raw_prior = frame.prior
+                frame.prior = np.where(frame.positive, corrected, frame.prior)
+                frame.positive = frame.positive & (frame.prior > 0)
+                frame.viewmat = warped.viewmat(k, frame.view.viewmat)
+        shift = np.where(np.isfinite(warped.scale), 0.0, solved.shift)
+        return GlobalAlignment(np.where(np.isfinite(warped.scale), warped.scale, solved.scale), shift, solved.constrained, solved.pairs)
+
+    def _plane_samples(self, k: int, frame: _Frame, scale: float, shift: float) -> list[PlaneSamples]:
+        """Frame k's pixels on the planes of its segments at its alignment (every ``warp.plane_pixel_step``-th)."""
+        out = []
+        depth = scale * frame.prior + shift
+        for label in np.unique(frame.labels[frame.labels >= 0]):
+            pixels = np.flatnonzero((frame.labels == label) & frame.positive)[:: self.warp.plane_pixel_step]
+            found = accepted_plane(frame.rays[pixels], frame.normals[pixels], depth[pixels], self.planes)
+            if found is not None and found[1].sum() >= 10:
+                pixels = pixels[found[1]]
+                out.append(PlaneSamples(k, frame.prior[pixels], frame.rays[pixels, :2]))
+        return out
+
+    def _consensus(self, frames: list[_Frame], solved: GlobalAlignment) -> Consensus:
         """The multi-view planes of the frames the global alignment placed (singular frames but
         the first excluded: their scale is not theirs), and every frame's realigned scale and shift."""
         usable = solved.constrained & ~np.array([k > 0 and f.singular for k, f in enumerate(frames)])
-        segmented = [SegmentedFrame(np.where(f.positive, f.prior, 0.0), f.rays, f.normals, f.labels, f.view.viewmat) for f in frames]
+        segmented = [SegmentedFrame(np.where(f.positive, f.prior, 0.0), f.rays, f.normals, f.labels, f.viewmat) for f in frames]
         found = plane_consensus(segmented, np.where(usable, solved.scale, np.nan), solved.shift, self.consensus, self.planes, self.alignment)
         found.scale, found.shift = np.where(usable, found.scale, solved.scale), np.where(usable, found.shift, solved.shift)
         return found
@@ -218,13 +289,29 @@ class PlaneScaffold:
 class _Frame:
     """One training frame's flattened inputs, prepared before the sequential pass."""
 
-    prior: np.ndarray  # [P] raw depth prior
+    prior: np.ndarray  # [P] depth prior: the raw one, or after the warp alignment its corrected one
     positive: np.ndarray  # [P] bool, prior > 0
     rays: np.ndarray  # [P, 3] camera rays with z = 1 (OpenCV axes)
     normals: np.ndarray | None  # [P, 3] unit prior normals facing the camera, None without planes
     labels: np.ndarray | None  # [P] plane segments of the raw prior, None without planes
     view: FrameView  # what the global alignment needs
     singular: bool  # too uniform a prior to separate its scale from its shift
+    viewmat: np.ndarray  # [4, 4] OpenCV world-to-camera pose of the multi-view steps: the device's, or corrected
+    raw_prior: np.ndarray | None = None  # [P] the prior as loaded, once ``prior`` is a corrected one
+
+    def use_raw_prior(self) -> None:
+        if self.raw_prior is not None:
+            self.prior, self.positive, self.raw_prior = self.raw_prior, self.raw_prior > 0, None
+
+    def raw_alignment(self, scale: float, shift: float) -> tuple[float, float]:
+        """The raw prior's scale and shift closest (least squares over the positive pixels) to
+        depth = scale * prior + shift: the alignment itself while ``prior`` is the raw one."""
+        if self.raw_prior is None:
+            return scale, shift
+        ok = self.positive
+        if ok.sum() < 2 or is_singular(self.raw_prior[ok], 1e-9):
+            return scale, shift
+        return fit_least_squares(self.raw_prior[ok], scale * self.prior[ok] + shift)
 
 
 @dataclass

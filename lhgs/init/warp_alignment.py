@@ -1,0 +1,354 @@
+"""Joint refinement of every frame's depth alignment, with a smooth per-frame warp and a
+correction of the device camera centres.
+
+The global alignment (lhgs.init.global_alignment) gives each frame one scale and takes its shift
+from the frame's own planes. Here every frame's depth is
+
+    z_t(u) = alpha_t * exp(c_t(u)) * (D_t(u) + b_t),
+
+with c_t a smooth warp (lhgs.init.warp_field), and its camera centre is the device's plus a
+correction d_t (metres, world axes). All frames' log alpha_t, b_t, d_t and warp nodes are solved
+together from every pixel sample of every overlapping pair (lhgs.init.pair_samples): the log
+depth ratio of a pixel of frame i carried into frame j against frame j's depth there, robust
+(Huber), each pair weighing the same. Why each part:
+
+- the warp: one scale per frame leaves each frame's left-to-right tilt, and chained over the
+  overlaps of a sweep the tilts add up to a drift of the scales by several per cent;
+- the centres: device positions drift by centimetres over a sweep (about 2 cm/s for ARKit),
+  as much as the lighthouse baseline's parallax, and a pair's relative translation along the
+  view axis enters its depth ratio directly;
+- the priors: the shifts about each frame's planar estimate (the shift common to all frames is
+  nearly unobservable under rotation, where z + c stays consistent), the warps small and smooth,
+  the centre corrections a random walk in time from frame 0's, and the mean log scale at the
+  start's (the metric scale search's), which the pairs see only through the small parallax.
+
+The lateral effect of a centre correction (where a pixel lands) is left to the re-projection
+between rounds; within a round only the depth along the view axis moves. Levenberg-Marquardt on
+fixed samples, the samples re-projected between rounds. Rotation drift (a degree over a sweep)
+is not corrected.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numba
+import numpy as np
+from scipy.sparse import csc_matrix
+from scipy.sparse.linalg import splu
+
+from lhgs.init.global_alignment import (
+    FrameView,
+    GlobalAlignment,
+    GlobalAlignmentConfig,
+    pair_samples,
+)
+from lhgs.init.pair_samples import PairRows, PairSamples
+from lhgs.init.warp_field import WarpGrid
+from lhgs.init.warp_planarity import Planarity, PlaneSamples
+
+# Unknowns of a frame before its warp nodes: log alpha, b, and the centre correction (x, y, z).
+_LOG_SCALE, _SHIFT, _CENTRE = 0, 1, slice(2, 5)
+_HEAD = 5
+
+
+@dataclass(frozen=True)
+class WarpAlignmentConfig:
+    # Warp nodes across and down the image: 4 x 3 follow a warp of up to a cycle per image width
+    # (the generator's; a monocular network's error is smoother still) with 12 unknowns a frame.
+    nodes_x: int = 4
+    nodes_y: int = 3
+    # Pixel stride of the pair samples: 8 leaves about 300 samples per pair at 160x120, ample for
+    # 17 unknowns a frame, at a quarter of the global alignment's cost.
+    pixel_stride: int = 8
+    # Relative depth gate of the samples (5 %, the global alignment's last).
+    gate_rel: float = 0.05
+    # Samples land only where frame j's inverse prior is affine over a pixel to this share
+    # (PairSamples.rows): off edges and creases, where interpolation mixes two surfaces and a
+    # few samples would bend the warps. 1 % is above the second difference the prior's noise
+    # leaves after its edge smear (about 0.4 %), below a crease's at these resolutions (with 2 %
+    # the exact box room's corners already bend its planes by 2 mm).
+    crease_rel: float = 0.01
+    # Expected residual of a consistent sample (log depth ratio): the prior's pixel noise (0.5 %)
+    # of both frames. Also the Huber threshold: beyond it a sample is an occlusion or an edge.
+    residual_sigma: float = 0.007
+    # Independent samples a pair counts for: its pixels share the frames' smooth errors, so a
+    # pair of 300 samples is worth far fewer; 30 lets a pair weigh like a few plane fits.
+    samples_per_pair: float = 30.0
+    # Prior std of a warp node (log factor): the few-per-cent warp of a monocular prior.
+    warp_sigma: float = 0.03
+    # Prior std of the log factor difference of neighbouring nodes: smooth across the image.
+    warp_step_sigma: float = 0.02
+    # Prior std of a frame's shift about its planar estimate, as a share of its median prior.
+    # Small: freed, the shifts trade against the warps and scales (measured, docs/decisions.md).
+    shift_sigma_rel: float = 1e-4
+    # Prior std of the mean log scale of all frames about the start's (0.1 %).
+    gauge_sigma: float = 0.001
+    # RMS drift of the device camera centre per second (metres): ARKit's relative-pose drift
+    # of about 2 cm/s (PAPER_FACTS, the generator's default); the prior of the centre corrections
+    # between consecutive training frames.
+    centre_drift_m_per_s: float = 0.02
+    # Seconds between consecutive frames when the capture has no timestamps (a 24 s sweep of 48).
+    frame_interval_s: float = 0.5
+    # False keeps the device centres (the corrections fixed at zero).
+    correct_centres: bool = True
+    # Residual std of a plane pixel's relative inverse depth about its segment's plane: the
+    # prior's pixel noise (0.5 %); also the Huber threshold (an object left in a segment).
+    planarity_sigma: float = 0.005
+    # Independent samples a plane segment counts for, as samples_per_pair for a pair.
+    samples_per_segment: float = 30.0
+    # Every this-many-th pixel of a segment enters its flatness term (a quarter: ample for a
+    # warp of 12 nodes, at a quarter of the cost).
+    plane_pixel_step: int = 4
+    # Re-projection rounds and Levenberg-Marquardt steps per round: 2 x 4 reach what 3 x 8 do
+    # on the five synthetic rooms (docs/benchmarks.md), at a quarter of the cost.
+    rounds: int = 2
+    steps: int = 4
+
+    def validate(self) -> None:
+        if min(self.nodes_x, self.nodes_y, self.pixel_stride, self.rounds) < 1 or self.steps < 0:
+            raise ValueError("nodes_x, nodes_y, pixel_stride and rounds must be >= 1, steps >= 0")
+        stds = (self.gate_rel, self.residual_sigma, self.samples_per_pair, self.warp_sigma, self.warp_step_sigma, self.shift_sigma_rel, self.gauge_sigma, self.centre_drift_m_per_s, self.frame_interval_s)
+        if min(stds) <= 0:
+            raise ValueError("gate_rel, residual_sigma, samples_per_pair, the prior stds, centre_drift_m_per_s and frame_interval_s must be positive")
+
+
+@dataclass
+class WarpedAlignment:
+    scale: np.ndarray  # [F] alpha_t (NaN: not constrained)
+    shift: np.ndarray  # [F] b_t, prior units
+    nodes: np.ndarray  # [F, G] warp log factors
+    centre_correction_m: np.ndarray  # [F, 3] added to each device camera centre (world axes)
+    grids: list[WarpGrid]  # [F]
+
+    def depth(self, k: int, prior: np.ndarray, xy: np.ndarray) -> np.ndarray:
+        """[P] frame k's z-depth (metres) of its raw prior [P] at positions xy [P, 2]."""
+        return self.scale[k] * np.exp(self.grids[k].log_factor(self.nodes[k], xy)) * (prior + self.shift[k])
+
+    def viewmat(self, k: int, device: np.ndarray) -> np.ndarray:
+        """[4, 4] frame k's OpenCV world-to-camera pose: the ``device`` one [4, 4], centre corrected."""
+        out = device.copy()
+        out[:3, 3] -= device[:3, :3] @ self.centre_correction_m[k]
+        return out
+
+
+def refine_with_warps(views: list[FrameView], solved: GlobalAlignment, align_cfg: GlobalAlignmentConfig, cfg: WarpAlignmentConfig, times_s: np.ndarray | None = None, segments: list[PlaneSamples] | None = None, fix_reference: bool = False) -> WarpedAlignment:
+    """The joint refinement of ``solved`` (frames in capture order, taken at ``times_s`` [F]
+    seconds; None: ``frame_interval_s`` apart) with a warp and a centre correction per frame;
+    ``segments``: the frames' plane pixels, kept flat (lhgs.init.warp_planarity).
+    ``fix_reference``: frame 0's depth is the scaffold's reference as it is (its scale, shift
+    and warp held; the paper's step 0) instead of the gauge holding the frames' mean depth."""
+    count = len(views)
+    grid = WarpGrid.of_image(views[0].K, *views[0].prior.shape, cfg.nodes_x, cfg.nodes_y)  # one image size per capture
+    size = _HEAD + grid.size
+    samples = pair_samples(views, replace(align_cfg, pixel_stride=cfg.pixel_stride))
+    geometry = _PairGeometry(views, samples)
+    linked = solved.constrained.copy()
+    x = np.zeros((count, size))
+    x[:, _LOG_SCALE] = np.log(np.where(linked, solved.scale, 1.0))
+    x[:, _SHIFT] = np.where(linked, solved.shift / np.where(linked, solved.scale, 1.0), 0.0)
+    times = cfg.frame_interval_s * np.arange(count) if times_s is None else np.asarray(times_s, np.float64)
+    prior = _Priors(np.array([v.planar_shift for v in views]), samples.prior_median, grid, cfg, x, linked, times, not fix_reference)
+    free = np.repeat(linked, size).reshape(count, size)
+    free[0, _LOG_SCALE] = False  # frame 0's scale is the scaffold's
+    free[0, _CENTRE] = False  # and its centre the device's: the corrections are relative to it
+    if fix_reference:
+        free[0] = False
+    if not cfg.correct_centres:
+        free[:, _CENTRE] = False
+    free = free.ravel()
+    planarity = [Planarity(segments, grid, cfg.planarity_sigma, cfg.samples_per_segment, _SHIFT, _HEAD)] if segments else []
+    for _ in range(cfg.rounds):
+        alpha = np.exp(x[:, _LOG_SCALE])
+        rows = samples.rows(alpha, alpha * x[:, _SHIFT], cfg.gate_rel, align_cfg.min_pair_fraction, geometry.trans(x[:, _CENTRE]), cfg.crease_rel)
+        data = _Data(rows, linked, grid, geometry, x, cfg)
+        x = _levenberg_marquardt(x, [data, prior, *planarity], prior, free, cfg.steps)
+    scale = np.where(linked, np.exp(x[:, _LOG_SCALE]), np.nan)
+    return WarpedAlignment(scale, np.where(linked, x[:, _SHIFT], np.nan), x[:, _HEAD:].copy(), x[:, _CENTRE].copy(), [grid] * count)
+
+
+class _PairGeometry:
+    """Per pair: frame j's rotation (world to camera), to move the relative translations with the centres."""
+
+    def __init__(self, views: list[FrameView], samples: PairSamples):
+        self.samples = samples
+        self.rot_j = np.stack([views[j].viewmat[:3, :3] for j in samples.j]).reshape(-1, 3, 3)  # [P, 3, 3]
+
+    def trans(self, correction: np.ndarray) -> np.ndarray:
+        """[P, 3] relative translations (camera j axes, metres) with centre corrections [F, 3]:
+        R_j (c_i - c_j) with every c moved by its correction."""
+        moved = correction[self.samples.i] - correction[self.samples.j]  # [P, 3]
+        return self.samples.trans + np.einsum("pij,pj->pi", self.rot_j, moved)
+
+
+class _Data:
+    """The samples of one round, with what does not change within it: pair weights, warp nodes,
+    and where each sample landed, to move it with the centre corrections to first order."""
+
+    def __init__(self, rows: PairRows, linked: np.ndarray, grid: WarpGrid, geometry: _PairGeometry, x: np.ndarray, cfg: WarpAlignmentConfig):
+        keep = np.flatnonzero(linked[rows.frame_i] & linked[rows.frame_j])
+        self.fi, self.fj, self.q, self.d_i, self.d_j = rows.frame_i[keep], rows.frame_j[keep], rows.q[keep], rows.prior_i[keep], rows.prior_j[keep]
+        pair = rows.pair[keep]
+        self.rot_j = geometry.rot_j[pair]  # [N, 3, 3] frame j's rotation, world to camera
+        self.axis = self.rot_j[:, 2]  # [N, 3] frame j's view axis in world axes
+        self.start = x[:, _CENTRE].copy()  # [F, 3] the round's centre corrections
+        # The device translation along it: the round's minus its corrections, which the residual adds back.
+        self.tz = rows.tz[keep] - (self.axis * self._moved(x)).sum(1)
+        self.weight = cfg.samples_per_pair / np.bincount(pair, minlength=rows.i.size)[pair] / cfg.residual_sigma**2  # [N]
+        self.huber = cfg.residual_sigma
+        self.index_i, self.bil_i = grid.bilinear(rows.xy_i[keep])
+        self.index_j, self.bil_j = grid.bilinear(rows.xy_j[keep])
+        # d (u, v) / d (camera-j point) at the landing, pixels per metre, as [N, 2, 3] rows:
+        # fx / z (1, 0, -x/z) and fy / z (0, 1, -y/z), z the landing depth of the round.
+        xy, fxy = rows.xy_j[keep], geometry.samples.intrinsics[pair, :2]
+        z = self._carried(x) + rows.tz[keep]
+        self.pixel_jac = np.zeros((keep.size, 2, 3))
+        self.pixel_jac[:, 0, 0], self.pixel_jac[:, 0, 2] = fxy[:, 0] / z, -fxy[:, 0] * xy[:, 0] / z
+        self.pixel_jac[:, 1, 1], self.pixel_jac[:, 1, 2] = fxy[:, 1] / z, -fxy[:, 1] * xy[:, 1] / z
+        # d prior_j / d (frame i's centre, world axes) [N, 3]; frame j's is its negative.
+        self.prior_jac = np.einsum("nk,nkc,ncw->nw", rows.grad_j[keep], self.pixel_jac, self.rot_j)
+
+    def _moved(self, x: np.ndarray) -> np.ndarray:
+        """[N, 3] the change of frame i's centre relative to frame j's (world axes)."""
+        return x[self.fi, _CENTRE] - x[self.fj, _CENTRE]
+
+    def _carried(self, x: np.ndarray) -> np.ndarray:
+        warp_i = np.exp((self.bil_i * x[self.fi[:, None], _HEAD + self.index_i]).sum(1))
+        return self.q * np.exp(x[self.fi, _LOG_SCALE]) * warp_i * (self.d_i + x[self.fi, _SHIFT])
+
+    def residuals(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """At x [F, U]: log depth ratios [N], frame i's carried depth [N], that plus the
+        translation [N], and frame j's shifted prior where the sample lands now [N]."""
+        carried = self._carried(x)
+        moved = self._moved(x)
+        total = carried + self.tz + (self.axis * moved).sum(1)
+        warp_j = np.exp((self.bil_j * x[self.fj[:, None], _HEAD + self.index_j]).sum(1))
+        prior_j = self.d_j + (self.prior_jac * (moved - (self.start[self.fi] - self.start[self.fj]))).sum(1) + x[self.fj, _SHIFT]
+        own = np.exp(x[self.fj, _LOG_SCALE]) * warp_j * prior_j
+        with np.errstate(invalid="ignore", divide="ignore"):
+            r = np.log(total) - np.log(own)
+        return np.where(np.isfinite(r), r, 10.0 * self.huber), carried, total, prior_j
+
+    def cost(self, x: np.ndarray) -> float:
+        r = np.abs(self.residuals(x)[0])
+        return float(np.sum(self.weight * np.where(r <= self.huber, 0.5 * r * r, self.huber * (r - 0.5 * self.huber))))
+
+    def add_to(self, hessian: np.ndarray, gradient: np.ndarray, x: np.ndarray) -> None:
+        """Adds the Gauss-Newton Hessian [U, U] and gradient [U] of the robust cost at x [F, U] (IRLS weights)."""
+        r, cols, vals = self.jacobian(x)
+        robust = self.weight * np.minimum(1.0, self.huber / np.maximum(np.abs(r), 1e-12))
+        _accumulate(cols, vals, robust, r, hessian, gradient)
+
+    def jacobian(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(residuals [N], columns [N, 2 * (_HEAD + 4)], values alike): each sample's non-zero
+        derivatives, by frame i's then frame j's unknowns (4 warp nodes each)."""
+        r, carried, total, prior_j = self.residuals(x)
+        size = x.shape[1]
+        share = carried / total  # d r / d log(carried)
+        d_centre = self.axis / total[:, None] - self.prior_jac / prior_j[:, None]  # d r / d (frame i's centre)
+        bi, bj = self.fi * size, self.fj * size
+        centre = np.arange(_CENTRE.start, _CENTRE.stop)
+        cols = np.concatenate([(bi + _LOG_SCALE)[:, None], (bi + _SHIFT)[:, None], bi[:, None] + centre, bi[:, None] + _HEAD + self.index_i,
+                               (bj + _LOG_SCALE)[:, None], (bj + _SHIFT)[:, None], bj[:, None] + centre, bj[:, None] + _HEAD + self.index_j], 1)
+        vals = np.concatenate([share[:, None], (share / (self.d_i + x[self.fi, _SHIFT]))[:, None], d_centre, share[:, None] * self.bil_i,
+                               -np.ones((r.size, 1)), (-1.0 / prior_j)[:, None], -d_centre, -self.bil_j], 1)
+        return r, cols, vals
+
+
+class _Priors:
+    """The quadratic priors, as one constant Hessian [U, U] about a mean: the shifts, the warps,
+    the centre random walk and the gauge."""
+
+    def __init__(self, planar: np.ndarray, median: np.ndarray, grid: WarpGrid, cfg: WarpAlignmentConfig, start: np.ndarray, linked: np.ndarray, times_s: np.ndarray, hold_mean_depth: bool):
+        count, size = start.shape
+        self.hessian = np.zeros((count * size, count * size))
+        self.mean = np.zeros(count * size)  # warps and corrections about 0, shifts about their planar estimates
+        diff = grid.differences()
+        warp = np.eye(grid.size) / cfg.warp_sigma**2 + diff.T @ diff / cfg.warp_step_sigma**2  # [G, G]
+        has_planar = np.isfinite(planar) & np.isfinite(median)
+        for f in range(count):
+            base = f * size
+            if has_planar[f]:
+                self.mean[base + _SHIFT] = planar[f]
+                self.hessian[base + _SHIFT, base + _SHIFT] = 1.0 / (cfg.shift_sigma_rel * median[f]) ** 2
+            self.hessian[base + _HEAD : base + size, base + _HEAD : base + size] = warp
+        frames = np.flatnonzero(linked)
+        for a, b in zip(frames[:-1], frames[1:]):  # centre random walk between consecutive linked frames
+            per_axis = cfg.centre_drift_m_per_s * max(abs(times_s[b] - times_s[a]), 1e-3) / np.sqrt(3.0)
+            for axis in range(3):
+                ia, ib = a * size + _CENTRE.start + axis, b * size + _CENTRE.start + axis
+                w = 1.0 / per_axis**2
+                self.hessian[ia, ia] += w
+                self.hessian[ib, ib] += w
+                self.hessian[ia, ib] -= w
+                self.hessian[ib, ia] -= w
+        gauge = np.zeros((count, size))  # the mean log scale with warp over the linked frames
+        gauge[linked, _LOG_SCALE] = 1.0 / linked.sum()
+        gauge[linked, _HEAD:] = 1.0 / (linked.sum() * grid.size)
+        # ... and of the shifted median prior, so that the gauge holds the frames' median depth
+        gauge[linked, _SHIFT] = 1.0 / (linked.sum() * (np.nan_to_num(median, nan=1.0) + start[:, _SHIFT]))[linked]
+        self.gauge = gauge.ravel()  # kept apart from the sparse Hessian: a rank-one term, dense
+        self.gauge_weight = 1.0 / cfg.gauge_sigma**2 if hold_mean_depth else 0.0
+        # The log scales carry no prior but the gauge, whose mean is the start's mean log scale:
+        # their means are the start's own, the warps' 0.
+        self.mean[_LOG_SCALE::size] = np.where(linked, start[:, _LOG_SCALE], 0.0)
+
+    def cost(self, x: np.ndarray) -> float:
+        d = x.ravel() - self.mean
+        return 0.5 * float(d @ self.hessian @ d + self.gauge_weight * (self.gauge @ d) ** 2)
+
+    def add_to(self, hessian: np.ndarray, gradient: np.ndarray, x: np.ndarray) -> None:
+        """Adds the priors but the gauge's Hessian (see ``solve``) to ``hessian`` and ``gradient``."""
+        d = x.ravel() - self.mean
+        hessian += self.hessian
+        gradient += self.hessian @ d + self.gauge_weight * (self.gauge @ d) * self.gauge
+
+    def solve(self, hessian: np.ndarray, rhs: np.ndarray, idx: np.ndarray) -> np.ndarray:
+        """(hessian + the gauge's rank-one Hessian)^-1 rhs over the unknowns ``idx``: one sparse
+        factorisation (frames couple only with the frames they overlap) and Sherman-Morrison."""
+        lu = splu(csc_matrix(hessian))
+        u = self.gauge[idx]
+        a, b = lu.solve(rhs), lu.solve(u)
+        return a - b * (self.gauge_weight * (u @ a)) / (1.0 + self.gauge_weight * (u @ b))
+
+
+def _levenberg_marquardt(x: np.ndarray, terms: list, prior: _Priors, free: np.ndarray, steps: int) -> np.ndarray:
+    """Up to ``steps`` damped Gauss-Newton steps on the summed cost of ``terms`` (each with
+    ``cost(x)`` and ``add_to(hessian, gradient, x)``; ``prior`` among them, which solves) over
+    the unknowns ``free`` [F * U]."""
+    cost = sum(t.cost(x) for t in terms)
+    damping = 1e-3
+    idx = np.flatnonzero(free)
+    for _ in range(steps):
+        hessian, gradient = np.zeros((x.size, x.size)), np.zeros(x.size)
+        for term in terms:
+            term.add_to(hessian, gradient, x)
+        h, g = hessian[np.ix_(idx, idx)], gradient[idx]
+        diagonal = np.diag(h) + 1e-9
+        while damping < 1e6:
+            step = prior.solve(h + np.diag(damping * diagonal), -g, idx)
+            trial = x.ravel().copy()
+            trial[idx] += step
+            trial = trial.reshape(x.shape)
+            trial_cost = sum(t.cost(trial) for t in terms)
+            if trial_cost < cost:
+                x, cost, damping = trial, trial_cost, damping * 0.3
+                break
+            damping *= 10.0
+        else:
+            break
+        if np.abs(step).max() < 1e-7:
+            break
+    return x
+
+
+@numba.njit(cache=True)
+def _accumulate(cols, vals, weight, r, hessian, gradient):
+    """Adds every sample's sparse Jacobian row (columns and values [N, K]) to the Gauss-Newton
+    ``hessian`` and ``gradient``, weighted by ``weight`` [N]."""
+    for n in range(r.size):
+        for a in range(cols.shape[1]):
+            wa = weight[n] * vals[n, a]
+            gradient[cols[n, a]] += wa * r[n]
+            for b in range(cols.shape[1]):
+                hessian[cols[n, a], cols[n, b]] += wa * vals[n, b]
