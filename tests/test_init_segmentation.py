@@ -1,4 +1,5 @@
-"""Mean-shift plane segmentation: the modes of known clusters, and the walls of the box room."""
+"""Mean-shift plane segmentation: the modes of known clusters, the walls of the box room, and the
+compiled kernels against the numpy arithmetic they replaced, bit for bit."""
 
 from __future__ import annotations
 
@@ -6,8 +7,8 @@ import numpy as np
 
 from lhgs.data.capture import Intrinsics
 from lhgs.geometry.convention import GL_TO_CV, backproject_zdepth
-from lhgs.init.mean_shift import assign_to_modes, bin_seeds, mean_shift_modes
-from lhgs.init.plane_segmentation import SegmentationConfig, segment_planes
+from lhgs.init.mean_shift import assign_to_modes, bin_seeds, mean_shift_modes, squared_distances, squared_norms
+from lhgs.init.plane_segmentation import SegmentationConfig, plane_features, segment_planes
 from tests.analytic_room import lighthouse_c2w, trace_box
 
 
@@ -52,3 +53,46 @@ def test_bin_seeds_match_numpy_unique_rows():
         expected = ((bins[counts >= 2] + 0.5) * 0.7).astype(np.float32)
         np.testing.assert_array_equal(bin_seeds(samples, 0.7, 2), expected)
     assert bin_seeds(np.zeros((0, 4), np.float32), 0.7, 2).shape == (0, 4)
+
+
+def _numpy_features(points, normals, cfg):
+    """The numpy arithmetic ``plane_features`` computed before it was compiled (valid pixels only)."""
+    offset = -(normals * points).sum(1)
+    median_depth = max(float(np.median(points[:, 2])), 1e-12)
+    return np.concatenate([normals / cfg.normal_bandwidth, (offset / (median_depth * cfg.offset_bandwidth))[:, None]], axis=1).astype(np.float32)
+
+
+def test_plane_features_match_the_array_arithmetic_bit_for_bit():
+    rng = np.random.default_rng(11)
+    points = rng.normal(0.0, 2.0, (5000, 3)) + [0.0, 0.0, 3.0]
+    normals = rng.normal(size=points.shape)
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    valid = rng.random(5000) > 0.3
+    cfg = SegmentationConfig(normal_bandwidth=0.37, offset_bandwidth=0.13)
+    np.testing.assert_array_equal(plane_features(points, normals, valid, cfg), _numpy_features(points[valid], normals[valid], cfg))
+
+
+def test_compiled_distances_match_the_array_arithmetic_bit_for_bit():
+    rng = np.random.default_rng(12)
+    for dtype in (np.float32, np.float64):
+        for width in range(1, 10):  # numpy sums rows of 8 and more pairwise: those stay numpy's
+            a = (rng.normal(size=(3000, width)) * rng.uniform(0.01, 100.0, (3000, 1))).astype(dtype)
+            np.testing.assert_array_equal(squared_norms(a), (a * a).sum(1))
+        a, b = rng.normal(size=(40, 4)).astype(dtype), rng.normal(size=(3000, 4)).astype(dtype)
+        b[:40] = a  # zero distances, where the clamp of rounding below zero matters
+        reference = np.maximum((a * a).sum(1)[:, None] + (b * b).sum(1)[None, :] - 2.0 * a @ b.T, 0.0)
+        np.testing.assert_array_equal(squared_distances(a, b), reference)
+        np.testing.assert_array_equal(squared_distances(a, b, scale=-0.37), -reference * 0.37)
+
+
+def test_assignment_matches_numpy_argmin_with_ties_and_nan():
+    rng = np.random.default_rng(13)
+    features = rng.normal(size=(4000, 4)).astype(np.float32)
+    modes = np.concatenate([features[:3], features[:1]])  # a repeated mode: ties go to the first
+    features[::17, 2] = np.nan
+    d2 = np.maximum((features * features).sum(1)[:, None] + (modes * modes).sum(1)[None, :] - 2.0 * features @ modes.T, 0.0)
+    expected = d2.argmin(1)
+    expected[d2[np.arange(len(features)), expected] > 1.5**2] = -1
+    labels = assign_to_modes(features, modes, 1.5)
+    np.testing.assert_array_equal(labels, expected)
+    assert (labels == 3).sum() == 0 and (labels == -1).any() and (labels >= 0).any()

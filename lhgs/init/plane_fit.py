@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 
@@ -19,14 +20,39 @@ class Plane:
 def fit_plane(points: np.ndarray, weights: np.ndarray | None = None) -> Plane:
     """(Weighted) total-least-squares plane through points [N, 3] (N >= 3), metres; weights [N] >= 0.
     The normal faces the origin (the camera, in camera coordinates)."""
-    w = np.ones(len(points)) if weights is None else weights
-    centroid = (w[:, None] * points).sum(0) / w.sum()
-    _, sing, vt = np.linalg.svd(np.sqrt(w)[:, None] * (points - centroid), full_matrices=False)
+    if weights is None:  # unit weights, skipped: multiplying by 1 and sqrt(1) are exact
+        total = float(len(points))
+        centroid = column_sums(points) / total
+        centred = points - centroid
+    else:
+        total = weights.sum()
+        centroid = column_sums(weights[:, None] * points) / total
+        centred = np.sqrt(weights)[:, None] * (points - centroid)
+    _, sing, vt = np.linalg.svd(centred, full_matrices=False)
     normal = vt[-1]
     if normal @ centroid > 0:  # face the camera at the origin
         normal = -normal
-    rms = float(sing[-1] / np.sqrt(w.sum())) if len(sing) == 3 else 0.0
+    rms = float(sing[-1] / np.sqrt(total)) if len(sing) == 3 else 0.0
     return Plane(normal, float(normal @ centroid), rms)
+
+
+def column_sums(a: np.ndarray) -> np.ndarray:
+    """[F] ``a.sum(0)`` of rows a [N, F] (float64): numpy adds the rows in order along axis 0,
+    so a compiled loop gives its bits, four times faster at a plane's 5,000 points."""
+    out = np.zeros(a.shape[1])
+    _column_sums_kernel(np.ascontiguousarray(a, np.float64), out)
+    return out
+
+
+@numba.njit(cache=True)
+def _column_sums_kernel(a, out):
+    """Writes ``out`` [F] = the in-order sums of the columns of a [N, F] (zeros for N = 0)."""
+    if a.shape[0] == 0:
+        return
+    out[:] = a[0]
+    for i in range(1, a.shape[0]):
+        for j in range(a.shape[1]):
+            out[j] += a[i, j]
 
 
 def fit_plane_huber(points: np.ndarray, weights: np.ndarray, huber_m: float, iterations: int) -> Plane:
@@ -45,8 +71,17 @@ def lift_onto_plane(rays: np.ndarray, plane: Plane, min_cos: float) -> np.ndarra
 
     Near-parallel rays amplify any error of the plane into huge depths, hence the skip.
     """
-    n_dot_r = rays @ plane.normal
-    cos = np.abs(n_dot_r) / np.linalg.norm(rays, axis=1)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        depth = plane.offset / n_dot_r
-    return np.where((cos > min_cos) & (depth > 0), depth, np.nan)
+    depth = np.empty(len(rays))
+    _lift_kernel(np.ascontiguousarray(rays, np.float64), rays @ plane.normal, float(plane.offset), float(min_cos), depth)
+    return depth
+
+
+# Compiled after numpy's matrix-vector product (its rounding is the reference): the ray norms,
+# cosines, division and selection as numpy computed them, without their six [N] temporaries.
+@numba.njit(cache=True, error_model="numpy")  # x / 0 gives inf or NaN, as in numpy
+def _lift_kernel(rays, n_dot_r, offset, min_cos, depth):
+    """Writes ``depth`` [N] for rays [N, 3] with n . r = ``n_dot_r`` [N] on the plane n . x = offset."""
+    for i in range(rays.shape[0]):
+        cos = np.abs(n_dot_r[i]) / np.sqrt(rays[i, 0] * rays[i, 0] + rays[i, 1] * rays[i, 1] + rays[i, 2] * rays[i, 2])
+        z = offset / n_dot_r[i]
+        depth[i] = z if cos > min_cos and z > 0 else np.nan

@@ -24,7 +24,7 @@ import numpy as np
 from lhgs.config import require_non_negative, require_positive
 from lhgs.data.capture import TRANSFORMS, Capture, Intrinsics
 from lhgs.errors import CaptureError
-from lhgs.geometry.convention import backproject_zdepth, normals_gl_to_cv
+from lhgs.geometry.convention import backproject_zdepth
 from lhgs.init.base import InitResult
 from lhgs.init.depth_alignment import (
     AlignmentConfig,
@@ -55,17 +55,12 @@ from lhgs.init.plane_lifting import (
     lift_frame,
 )
 from lhgs.init.plane_segmentation import SegmentationConfig, segment_planes
+from lhgs.init.prior_normals import facing_unit_normals
 from lhgs.init.scaffold_points import ScaffoldPoints
 from lhgs.init.voxel import downsample_to_count
 from lhgs.init.warp_alignment import WarpAlignmentConfig, refine_with_warps
 from lhgs.init.warp_planarity import PlaneSamples
-from lhgs.init.zbuffer import (
-    Projection,
-    centre_depths,
-    fill_gaps,
-    project_points,
-    sample_bilinear,
-)
+from lhgs.init.zbuffer import Projection, fill_gaps, pair_with_prior, project_points
 from lhgs.registry import register
 
 
@@ -258,25 +253,12 @@ class PlaneScaffold:
         return abs(np.log(ratio)) <= np.log1p(self.max_overlap_disagreement)
 
     def _matches(self, proj: Projection, intr: Intrinsics, prior: np.ndarray, positive: np.ndarray, normals: np.ndarray | None) -> Matches:
-        """Visible points paired with the frame's prior [P] (positive where ``positive`` [P]).
-
-        A point on a plane pairs its tangent-plane depth at its pixel's centre with the prior
-        there; any other point pairs its own depth with the prior interpolated at its sub-pixel
-        position. With prior normals [P, 3], a plane point whose normal is more than the plane
-        angle tolerance off its pixel's prior normal is dropped: it lies on another surface than
-        the pixel (across a corner or an occlusion edge).
-        """
-        centre = centre_depths(proj, intr.K(), intr.width, self.planes.min_incidence_cos)
-        on_plane = np.isfinite(centre)
+        """Visible points paired with the frame's prior [P] (positive where ``positive`` [P]), as
+        lhgs.init.zbuffer.pair_with_prior pairs them; with prior normals [P, 3], a plane point
+        more than the plane angle tolerance off its pixel's prior normal is dropped."""
         shape = (intr.height, intr.width)
-        interpolated, ok = sample_bilinear(prior.reshape(shape), positive.reshape(shape), proj.uv)
-        paired_prior = np.where(on_plane, prior[proj.pixel], interpolated)
-        ok = np.where(on_plane, positive[proj.pixel], ok)
-        if normals is not None:
-            cos = (proj.normals * normals[proj.pixel]).sum(1)
-            ok &= ~(on_plane & (cos < np.cos(np.radians(self.planes.max_normal_angle_deg))))
-        depth = np.where(on_plane, centre, proj.cam[:, 2])
-        return Matches(proj.pixel[ok], paired_prior[ok], depth[ok])
+        min_normal_cos = np.cos(np.radians(self.planes.max_normal_angle_deg))
+        return Matches(*pair_with_prior(proj, intr.K(), prior.reshape(shape), positive.reshape(shape), normals, self.planes.min_incidence_cos, min_normal_cos))
 
     def _newly_observed(self, depth: np.ndarray, covered_depth: np.ndarray) -> np.ndarray:
         """[P] pixels whose point the scaffold does not hold yet (Eq. 3's "except overlapping pixels")."""
@@ -353,8 +335,4 @@ def _require(capture: Capture, key: str, what: str) -> None:
 
 def _prior_normals(capture: Capture, i: int, rays: np.ndarray) -> np.ndarray:
     """[P, 3] unit prior normals of frame i in OpenCV camera axes, flipped to face the camera."""
-    normals = normals_gl_to_cv(capture.prior_normal(i).astype(np.float64).reshape(-1, 3))
-    normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)
-    away = (normals * rays).sum(1) > 0
-    normals[away] *= -1.0
-    return normals
+    return facing_unit_normals(capture.prior_normal(i).reshape(-1, 3), rays)

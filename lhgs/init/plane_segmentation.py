@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from lhgs.config import require_positive
@@ -62,14 +63,31 @@ class Segmentation:
         return int(self.labels.max()) + 1 if self.labels.size else 0
 
 
-def plane_features(points_cam: np.ndarray, normals_cam: np.ndarray, cfg: SegmentationConfig) -> np.ndarray:
-    """Scaled plane parameters [N, 4] of camera-frame points [N, 3] (metres) with unit normals
-    [N, 3] that face the camera."""
-    offset = -(normals_cam * points_cam).sum(1)
-    median_depth = max(float(np.median(points_cam[:, 2])), 1e-12)
-    return np.concatenate(
-        [normals_cam / cfg.normal_bandwidth, (offset / (median_depth * cfg.offset_bandwidth))[:, None]], axis=1
-    ).astype(np.float32)
+def plane_features(points_cam: np.ndarray, normals_cam: np.ndarray, valid: np.ndarray, cfg: SegmentationConfig) -> np.ndarray:
+    """Scaled plane parameters [N, 4] (float32) of the ``valid`` [P] ones (N of them) of
+    camera-frame points [P, 3] (metres) with unit normals [P, 3] that face the camera."""
+    median_depth = max(float(np.median(points_cam[:, 2][valid])), 1e-12)
+    features = np.empty((int(np.count_nonzero(valid)), 4), np.float32)
+    _features_kernel(np.ascontiguousarray(points_cam, np.float64), np.ascontiguousarray(normals_cam, np.float64), valid, cfg.normal_bandwidth, median_depth * cfg.offset_bandwidth, features)
+    return features
+
+
+# Compiled: numpy's masked gathers, dot product and concatenation made ten [P, 3] temporaries,
+# 1.7 ms a frame at 160x120. Each feature is its float64 expression rounded once to float32, as
+# numpy's ``concatenate(...).astype(float32)`` of them (tests/test_init_segmentation.py).
+@numba.njit(cache=True)
+def _features_kernel(points, normals, valid, normal_bandwidth, offset_scale, features):
+    """Writes ``features`` [N, 4]: n / normal_bandwidth and -(n . X) / offset_scale of each valid
+    pixel of points [P, 3] and normals [P, 3], in pixel order."""
+    k = 0
+    for p in range(valid.size):
+        if not valid[p]:
+            continue
+        offset = -(normals[p, 0] * points[p, 0] + normals[p, 1] * points[p, 1] + normals[p, 2] * points[p, 2])
+        for j in range(3):
+            features[k, j] = np.float32(normals[p, j] / normal_bandwidth)
+        features[k, 3] = np.float32(offset / offset_scale)
+        k += 1
 
 
 def segment_planes(points_cam: np.ndarray, normals_cam: np.ndarray, valid: np.ndarray, cfg: SegmentationConfig) -> Segmentation:
@@ -78,7 +96,7 @@ def segment_planes(points_cam: np.ndarray, normals_cam: np.ndarray, valid: np.nd
     labels = np.full(valid.shape, -1, dtype=np.int64)
     if not valid.any():
         return Segmentation(labels, 0)
-    features = plane_features(points_cam[valid], normals_cam[valid], cfg)
+    features = plane_features(points_cam, normals_cam, valid, cfg)
     rng = np.random.default_rng(cfg.seed)
     take = min(cfg.samples, len(features))
     samples = features[rng.choice(len(features), size=take, replace=False)]

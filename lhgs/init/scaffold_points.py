@@ -10,21 +10,24 @@ from lhgs.init.plane_lifting import FrameLift
 
 
 class ScaffoldPoints:
-    """Per-frame chunks, concatenated on demand (once per frame, for the overlap projection)."""
+    """Per-frame chunks for the cloud, and the float64 points and normals the overlap projection
+    reads once per frame, in buffers that double when full (concatenating them anew copied the
+    whole scaffold every frame)."""
 
     def __init__(self) -> None:
         self._chunks: list[dict[str, np.ndarray]] = []
-        self._means: np.ndarray = np.zeros((0, 3))
+        self._means: np.ndarray = np.zeros((0, 3))  # [capacity, 3]; rows past _count unused
         self._normals: np.ndarray = np.zeros((0, 3))
+        self._count = 0
         self._next_plane = 0  # plane ids are unique per (frame, segment)
 
     def means(self) -> np.ndarray:
         """[N, 3] world points so far (metres)."""
-        return self._means
+        return self._means[: self._count]
 
     def normals(self) -> np.ndarray:
         """[N, 3] world plane normals so far, NaN rows for points on no plane."""
-        return self._normals
+        return self._normals[: self._count]
 
     def add(self, lift: FrameLift, new: np.ndarray, rays: np.ndarray, viewmat: np.ndarray, colors: np.ndarray, frame: int) -> None:
         """Add a frame's newly observed pixels ``new`` [P] (bool) lifted to ``lift.depth``.
@@ -48,8 +51,18 @@ class ScaffoldPoints:
                 "frame_ids": np.full(len(idx), frame, dtype=np.int32),
             }
         )
-        self._means = np.concatenate([self._means, world])
-        self._normals = np.concatenate([self._normals, normals])
+        self._append(world, normals)
+
+    def _append(self, world: np.ndarray, normals: np.ndarray) -> None:
+        """Append rows [K, 3] to the points and normals, doubling the buffers when full."""
+        end = self._count + len(world)
+        if end > len(self._means):
+            capacity = max(end, 2 * len(self._means))
+            self._means = np.concatenate([self._means[: self._count], np.empty((capacity - self._count, 3))])
+            self._normals = np.concatenate([self._normals[: self._count], np.empty((capacity - self._count, 3))])
+        self._means[self._count : end] = world
+        self._normals[self._count : end] = normals
+        self._count = end
 
     def cloud(self) -> PointCloud:
         """All points added so far (at least one frame must have been added)."""

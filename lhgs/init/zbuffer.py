@@ -38,8 +38,10 @@ def _zbuffer_kernel(rotated, trans, K, height, width, tolerance, depth):
     z-depth ``depth`` [H * W] and returns, for the visible points in input order, their index
     [M], flat pixel [M], sub-pixel uv [M, 2] and camera position [M, 3]."""
     n = rotated.shape[0]
-    cam, uv = np.empty((n, 3)), np.empty((n, 2))
-    pixel = np.full(n, -1, np.int64)  # -1: behind the camera or outside the image
+    # The points in front and inside the image, compacted as found: most of a scaffold lies
+    # outside any one frame, and the visibility pass then reads only these.
+    index, pixel, uv, cam = np.empty(n, np.int64), np.empty(n, np.int64), np.empty((n, 2)), np.empty((n, 3))
+    count = 0
     for m in range(n):
         x, y, z = rotated[m, 0] + trans[0], rotated[m, 1] + trans[1], rotated[m, 2] + trans[2]
         if not z > 1e-9:
@@ -48,34 +50,74 @@ def _zbuffer_kernel(rotated, trans, K, height, width, tolerance, depth):
         col, row = np.floor(u), np.floor(v)
         if not (col >= 0 and col < width and row >= 0 and row < height):
             continue
-        pixel[m] = int(row) * width + int(col)
-        cam[m, 0], cam[m, 1], cam[m, 2], uv[m, 0], uv[m, 1] = x, y, z, u, v
-        depth[pixel[m]] = min(depth[pixel[m]], z)
-    index = np.empty(n, np.int64)
-    count = 0
-    for m in range(n):
-        if pixel[m] >= 0 and cam[m, 2] <= depth[pixel[m]] * (1.0 + tolerance):
-            index[count] = m
-            count += 1
-    index = index[:count]
-    return index, pixel[index], uv[index], cam[index]
+        index[count], pixel[count] = m, int(row) * width + int(col)
+        cam[count, 0], cam[count, 1], cam[count, 2], uv[count, 0], uv[count, 1] = x, y, z, u, v
+        depth[pixel[count]] = min(depth[pixel[count]], z)
+        count += 1
+    visible = 0
+    for c in range(count):
+        if cam[c, 2] <= depth[pixel[c]] * (1.0 + tolerance):
+            index[visible], pixel[visible] = index[c], pixel[c]
+            cam[visible, 0], cam[visible, 1], cam[visible, 2], uv[visible, 0], uv[visible, 1] = cam[c, 0], cam[c, 1], cam[c, 2], uv[c, 0], uv[c, 1]
+            visible += 1
+    return index[:visible], pixel[:visible], uv[:visible], cam[:visible]
 
 
-def centre_depths(proj: Projection, K: np.ndarray, width: int, min_cos: float) -> np.ndarray:
-    """[M] z-depth (metres) where each point's tangent plane meets its pixel's centre ray; NaN for
-    points without a plane or whose tangent plane that ray meets with |n . d| <= min_cos.
+def pair_with_prior(proj: Projection, K: np.ndarray, prior: np.ndarray, positive: np.ndarray, prior_normals: np.ndarray | None, min_incidence_cos: float, min_normal_cos: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The visible points of ``proj`` [M] that pair with a frame's ``prior`` [H, W] (positive where
+    ``positive`` [H, W]): their flat pixel [M'], paired prior value [M'] and surface z-depth [M']
+    (metres), in ``proj``'s order.
 
-    A point lands off its pixel's centre, where the prior is sampled; sliding it along its plane
-    to the centre is exact for planes, whereas interpolating the prior is biased the same way in
-    every frame (depth is convex in pixel coordinates) and the bias accumulates over a sweep.
+    A point with a plane pairs the depth where its tangent plane meets its pixel's centre ray
+    with the prior at that pixel; a point without one, or whose plane meets that ray with
+    |n . d| <= ``min_incidence_cos``, pairs its own depth with the prior interpolated at its
+    sub-pixel position (four positive neighbours needed). With ``prior_normals`` [H * W, 3], a
+    plane point whose normal has a cosine below ``min_normal_cos`` with its pixel's prior normal
+    pairs with nothing: it lies on another surface than the pixel (across a corner or an
+    occlusion edge).
+
+    Sliding a point along its plane to the pixel centre is exact for planes, whereas
+    interpolating the prior is biased the same way in every frame (depth is convex in pixel
+    coordinates) and the bias accumulates over a sweep.
     """
-    rows, cols = np.divmod(proj.pixel, width)
-    rays = np.stack([(cols + 0.5 - K[0, 2]) / K[0, 0], (rows + 0.5 - K[1, 2]) / K[1, 1], np.ones(len(cols))], axis=1)
-    n_dot_r = (proj.normals * rays).sum(1)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        depth = (proj.normals * proj.cam).sum(1) / n_dot_r
-        stable = np.abs(n_dot_r) / np.linalg.norm(rays, axis=1) > min_cos
-    return np.where(stable & (depth > 0), depth, np.nan)
+    count = len(proj.pixel)
+    pixel, value, depth = np.empty(count, np.int64), np.empty(count), np.empty(count)
+    check = prior_normals is not None
+    normals = np.ascontiguousarray(prior_normals, np.float64) if check else np.zeros((0, 3))
+    shape = np.array([prior.shape], np.int64)
+    count = _pair_kernel(proj.pixel, proj.uv, proj.cam, np.ascontiguousarray(proj.normals), np.asarray(K, np.float64), np.ascontiguousarray(prior, np.float64)[None], np.ascontiguousarray(positive)[None], shape, normals, check, float(min_incidence_cos), float(min_normal_cos), pixel, value, depth)
+    return pixel[:count], value[:count], depth[:count]
+
+
+# Compiled: numpy's version (centre rays, two dot products, a bilinear pass over every point,
+# five selections) made some thirty [M] temporaries, about 3 ms a frame at 18k points. The
+# arithmetic is those array expressions' in their order, so the pairs are the same bit for bit
+# (tests/test_init_zbuffer.py).
+@numba.njit(cache=True, error_model="numpy")  # a zero n . d gives inf or NaN, as in numpy
+def _pair_kernel(pixel, uv, cam, normals, K, prior, positive, shape, prior_normals, check, min_cos, min_normal_cos, out_pixel, out_value, out_depth):
+    """Writes the pairs of points at flat ``pixel`` [M], sub-pixel ``uv`` [M, 2], camera position
+    ``cam`` [M, 3] with plane ``normals`` [M, 3] (NaN: none) to ``out_*`` [M] and returns their
+    count; ``prior`` and ``positive`` are [1, H, W], ``shape`` [1, 2]."""
+    width = shape[0, 1]
+    count = 0
+    for m in range(pixel.size):
+        p = pixel[m]
+        row, col = p // width, p % width
+        rx, ry = (col + 0.5 - K[0, 2]) / K[0, 0], (row + 0.5 - K[1, 2]) / K[1, 1]
+        n_dot_r = normals[m, 0] * rx + normals[m, 1] * ry + normals[m, 2] * 1.0
+        centre = (normals[m, 0] * cam[m, 0] + normals[m, 1] * cam[m, 1] + normals[m, 2] * cam[m, 2]) / n_dot_r
+        if np.abs(n_dot_r) / np.sqrt(rx * rx + ry * ry + 1.0) > min_cos and centre > 0 and np.isfinite(centre):
+            value, ok, depth = prior[0, row, col], positive[0, row, col], centre
+            if check:
+                cos = normals[m, 0] * prior_normals[p, 0] + normals[m, 1] * prior_normals[p, 1] + normals[m, 2] * prior_normals[p, 2]
+                ok = ok and not cos < min_normal_cos
+        else:
+            value, ok = bilinear_at(prior, positive, shape, 0, uv[m, 0], uv[m, 1])
+            depth = cam[m, 2]
+        if ok:
+            out_pixel[count], out_value[count], out_depth[count] = p, value, depth
+            count += 1
+    return count
 
 
 def sample_bilinear(image: np.ndarray, valid: np.ndarray, uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -1,0 +1,46 @@
+"""Plane fits and ray-plane lifting: known answers on exact planes, and the compiled lifting
+against the numpy arithmetic it replaced, bit for bit."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from lhgs.init.plane_fit import Plane, column_sums, fit_plane, lift_onto_plane
+
+
+def test_points_on_a_plane_give_it_back_facing_the_camera():
+    rng = np.random.default_rng(1)
+    normal = np.array([0.0, -0.6, -0.8])  # faces the camera at the origin from z = 2.5
+    basis = np.linalg.svd(normal[None])[2][1:]  # [2, 3] spanning the plane
+    points = rng.normal(size=(500, 2)) @ basis + 2.5 * np.array([0.0, 0.0, 1.0])
+    plane = fit_plane(points)
+    np.testing.assert_allclose(plane.normal, normal, atol=1e-12)
+    assert abs(plane.offset - normal @ [0.0, 0.0, 2.5]) < 1e-12 and plane.rms_m < 1e-12
+    weighted = fit_plane(points, np.full(500, 1.0))  # unit weights: the same plane, bit for bit
+    assert np.array_equal(weighted.normal, plane.normal) and weighted.offset == plane.offset and weighted.rms_m == plane.rms_m
+
+
+def _reference_lift(rays, plane, min_cos):
+    n_dot_r = rays @ plane.normal
+    cos = np.abs(n_dot_r) / np.linalg.norm(rays, axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        depth = plane.offset / n_dot_r
+    return np.where((cos > min_cos) & (depth > 0), depth, np.nan)
+
+
+def test_lifting_matches_the_array_arithmetic_bit_for_bit():
+    rng = np.random.default_rng(2)
+    rays = np.c_[rng.uniform(-1.5, 1.5, (5000, 2)), np.ones(5000)]
+    rays[::11] = [1.0, 0.0, 0.0]  # parallel to the plane below: n . d = 0
+    plane = Plane(np.array([0.0, 0.6, -0.8]), -1.7, 0.0)
+    lifted = lift_onto_plane(rays, plane, 0.05)
+    assert np.array_equal(lifted, _reference_lift(rays, plane, 0.05), equal_nan=True)
+    assert np.isnan(lifted[::11]).all() and np.isfinite(lifted).any()
+    np.testing.assert_allclose((rays * lifted[:, None])[np.isfinite(lifted)] @ plane.normal, plane.offset)
+
+
+def test_column_sums_match_numpy_bit_for_bit():
+    rng = np.random.default_rng(3)
+    for rows in (0, 1, 2, 9, 5000):
+        a = rng.normal(size=(rows, 3)) * 10.0 ** rng.uniform(-4, 4, (rows, 3))
+        np.testing.assert_array_equal(column_sums(a), a.sum(0))
