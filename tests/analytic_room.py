@@ -93,8 +93,11 @@ def write_room(
     scene: str = "box",
     prior_depth: PriorDepthFn | None = None,
     all_train: bool = True,
+    device_offsets_m: np.ndarray | None = None,
 ) -> Capture:
-    """Write a lighthouse capture of the analytic room; ``prior_depth(i, gt_depth)`` perturbs priors."""
+    """Write a lighthouse capture of the analytic room; ``prior_depth(i, gt_depth)`` perturbs priors
+    and ``device_offsets_m`` [n_frames, 3] (world, metres) moves the device camera centres off the
+    true ones (drift)."""
     intr = Intrinsics(width, height, 0.5 * width, 0.5 * width, width / 2, height / 2)
     K = intr.K()
     yaws = np.linspace(0.0, 2 * np.pi, n_frames, endpoint=False) if yaws_rad is None else np.asarray(yaws_rad)
@@ -113,7 +116,10 @@ def write_room(
             "prior_depth_file_path": np.asarray(prior, np.float32),
             "prior_normal_file_path": normals_cam_gl.astype(np.float32),
         }
-        frames.append(FrameRecord(_colors(traced), c2w, "train" if all_train else None, c2w, maps))
+        device = c2w.copy()
+        if device_offsets_m is not None:
+            device[:3, 3] += device_offsets_m[i]
+        frames.append(FrameRecord(_colors(traced), device, "train" if all_train else None, c2w, maps))
     write_capture(root, intr, frames, {"scene": scene})
     return Capture.load(root)
 
@@ -126,3 +132,18 @@ def box_distance(points: np.ndarray) -> np.ndarray:
 def box_plane_ids(points: np.ndarray) -> np.ndarray:
     """[N] index into BOX_PLANES of the wall nearest each point."""
     return np.argmin(np.abs(np.stack([points @ n - d for n, d in BOX_PLANES], -1)), axis=-1)
+
+
+def warped_prior(rel: float):
+    """A ``prior_depth`` bending each frame's true depth by a smooth frame-specific wave of relative
+    amplitude ``rel`` along the image width (frame 0 exact: it sets the scale)."""
+
+    def warp(i: int, z: np.ndarray) -> np.ndarray:
+        if i == 0:
+            return z
+        w = z.shape[1]
+        u = (np.arange(w) + 0.5) / w
+        phase = 2.0 * np.pi * ((0.618 * i) % 1.0)
+        return z * (1.0 + rel * np.cos(2.0 * np.pi * 0.7 * u + phase))[None, :]
+
+    return warp

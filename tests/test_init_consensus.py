@@ -7,20 +7,10 @@ import numpy as np
 import pytest
 
 from lhgs.init.plane_scaffold import PlaneScaffold
-from tests.analytic_room import BOX_PLANES, box_plane_ids, write_room
+from tests.analytic_room import BOX_PLANES, box_plane_ids, warped_prior, write_room
 
 # Relative amplitude of each frame's smooth warp of its prior depth.
 WARP_REL = 0.02
-
-
-def _warped(i: int, z: np.ndarray) -> np.ndarray:
-    """The true depth bent by a smooth frame-specific wave (frame 0 exact: it sets the scale)."""
-    if i == 0:
-        return z
-    h, w = z.shape
-    u = (np.arange(w) + 0.5) / w
-    phase = 2.0 * np.pi * ((0.618 * i) % 1.0)
-    return z * (1.0 + WARP_REL * np.cos(2.0 * np.pi * 0.7 * u + phase))[None, :]
 
 
 def _wall_offset_errors(result) -> np.ndarray:
@@ -38,7 +28,7 @@ def _wall_offset_errors(result) -> np.ndarray:
 
 @pytest.fixture(scope="module")
 def warped_room(tmp_path_factory):
-    return write_room(tmp_path_factory.mktemp("warped"), prior_depth=_warped)
+    return write_room(tmp_path_factory.mktemp("warped"), prior_depth=warped_prior(WARP_REL))
 
 
 def test_consensus_averages_out_per_frame_warps(warped_room):

@@ -36,9 +36,10 @@ class PairRows:
     prior_i: np.ndarray  # [N] frame i's prior at its sampled pixel
     prior_j: np.ndarray  # [N] frame j's prior where it lands
     tz: np.ndarray  # [N] z component of the pair's relative translation, metres
-    xy_i: np.ndarray  # [N, 2] the sample's position in frame i, normalised camera coordinates
-    xy_j: np.ndarray  # [N, 2] where it lands in frame j, normalised camera coordinates
-    grad_j: np.ndarray | None = None  # [N, 2] d prior_j / d (u, v) there (prior units per pixel), if asked
+    # With ``crease_rel`` only (PairSamples.rows), None otherwise:
+    xy_i: np.ndarray | None = None  # [N, 2] the sample's position in frame i, normalised camera coordinates
+    xy_j: np.ndarray | None = None  # [N, 2] where it lands in frame j, normalised camera coordinates
+    grad_j: np.ndarray | None = None  # [N, 2] d prior_j / d (u, v) there (prior units per pixel)
 
     def log_ratios(self, x: np.ndarray) -> np.ndarray:
         """Log depth ratios [N] at x = (log alpha_t, b_t) interleaved [2F]."""
@@ -99,8 +100,8 @@ class PairSamples:
         prior + shift): relative depth difference at most ``gate``; a pair with fewer than
         ``min_fraction`` of its sampled pixels (and 8) left is dropped whole. ``trans`` [P, 3]
         (metres): the pairs' relative translations if not the device poses'. ``crease_rel``: also
-        frame j's prior gradient where each sample lands, and only samples landing where frame
-        j's inverse prior is locally affine (second differences over one pixel at most this share
+        the samples' positions and frame j's prior gradient where each lands, and only samples
+        landing where frame j's inverse prior is locally affine (second differences over one pixel at most this share
         of it), off edges and creases."""
         pair = self.pair
         trans = self.trans if trans is None else np.ascontiguousarray(trans, np.float64)
@@ -110,7 +111,10 @@ class PairSamples:
         _consistent_kernel(np.asarray(scale, np.float64), np.asarray(shift, np.float64), float(gate), pair, self.i, self.j, self.prior_i, self.rotated, trans, self.intrinsics, self.inverse, self.valid, self.shapes, ok, d_j, xy_j, local, float(crease_rel or 0.0), grad_j)
         kept, rows = _kept_rows(ok, pair, np.maximum(min_fraction * self.sampled, 8))
         tz = self.tz[rows] if trans is self.trans else trans[pair[rows], 2]
-        return PairRows(self.i, self.j, kept, pair[rows], self.frame_i[rows], self.frame_j[rows], self.q[rows], self.prior_i[rows], d_j[rows], tz, self.xy_i[rows], xy_j[rows], grad_j[rows] if local else None)
+        rows_ij = PairRows(self.i, self.j, kept, pair[rows], self.frame_i[rows], self.frame_j[rows], self.q[rows], self.prior_i[rows], d_j[rows], tz)
+        if local:
+            rows_ij.xy_i, rows_ij.xy_j, rows_ij.grad_j = self.xy_i[rows], xy_j[rows], grad_j[rows]
+        return rows_ij
 
 
 # Compiled: the metric scale search evaluates about 250k samples per pass, 92 passes a run; numpy

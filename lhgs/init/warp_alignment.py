@@ -58,9 +58,10 @@ class WarpAlignmentConfig:
     # (the generator's; a monocular network's error is smoother still) with 12 unknowns a frame.
     nodes_x: int = 4
     nodes_y: int = 3
-    # Pixel stride of the pair samples: 8 leaves about 300 samples per pair at 160x120, ample for
-    # 17 unknowns a frame, at a quarter of the global alignment's cost.
-    pixel_stride: int = 8
+    # Pixel stride of the pair samples: 10 leaves about 190 samples per pair at 160x120, ample
+    # for 17 unknowns a frame; 8 and 12 give the same accuracy on the five synthetic rooms
+    # (docs/benchmarks.md), at 1.6x and 0.7x the cost.
+    pixel_stride: int = 10
     # Relative depth gate of the samples (5 %, the global alignment's last).
     gate_rel: float = 0.05
     # Samples land only where frame j's inverse prior is affine over a pixel to this share
@@ -97,13 +98,13 @@ class WarpAlignmentConfig:
     planarity_sigma: float = 0.005
     # Independent samples a plane segment counts for, as samples_per_pair for a pair.
     samples_per_segment: float = 30.0
-    # Every this-many-th pixel of a segment enters its flatness term (a quarter: ample for a
-    # warp of 12 nodes, at a quarter of the cost).
-    plane_pixel_step: int = 4
-    # Re-projection rounds and Levenberg-Marquardt steps per round: 2 x 4 reach what 3 x 8 do
+    # Every this-many-th pixel of a segment enters its flatness term: an eighth still leaves
+    # hundreds per wall for a warp of 12 nodes (4 gave the same accuracy at twice the cost).
+    plane_pixel_step: int = 8
+    # Re-projection rounds and Levenberg-Marquardt steps per round: 2 x 3 reach what 3 x 8 do
     # on the five synthetic rooms (docs/benchmarks.md), at a quarter of the cost.
     rounds: int = 2
-    steps: int = 4
+    steps: int = 3
 
     def validate(self) -> None:
         if min(self.nodes_x, self.nodes_y, self.pixel_stride, self.rounds) < 1 or self.steps < 0:
