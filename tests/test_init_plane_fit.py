@@ -44,3 +44,36 @@ def test_column_sums_match_numpy_bit_for_bit():
     for rows in (0, 1, 2, 9, 5000):
         a = rng.normal(size=(rows, 3)) * 10.0 ** rng.uniform(-4, 4, (rows, 3))
         np.testing.assert_array_equal(column_sums(a), a.sum(0))
+
+
+def _wall_with_objects(*shares: float):
+    """Rays, depths and normals of an oblique wall (n . X = -2.5) with layers 30, 60, ... cm in
+    front of it over the given shares of the pixels, whose normals face the same way; and the
+    layer of each pixel (0: the wall)."""
+    rng = np.random.default_rng(4)
+    n = 2000
+    rays = np.column_stack([rng.uniform(-0.6, 0.6, n), rng.uniform(-0.45, 0.45, n), np.ones(n)])
+    normal = np.array([0.2, 0.0, -1.0]) / np.linalg.norm([0.2, 0.0, -1.0])
+    depth = -2.5 / (rays @ normal)
+    layer = np.zeros(n, dtype=np.int64)
+    start = 0
+    for k, share in enumerate(shares, start=1):
+        layer[start : start + int(share * n)] = k
+        start += int(share * n)
+    depth -= 0.3 * layer
+    return rays, depth, np.tile(normal, (n, 1)), normal, layer
+
+
+def test_trimmed_fit_keeps_the_wall_and_leaves_the_object_off_it():
+    from lhgs.init.plane_lifting import PlaneConfig, accepted_plane
+
+    rays, depth, normals, normal, layer = _wall_with_objects(0.35)
+    found = accepted_plane(rays, normals, depth, PlaneConfig())
+    assert found is not None
+    plane, on = found
+    np.testing.assert_allclose(plane.normal, normal, atol=1e-9)
+    assert abs(plane.offset + 2.5) < 1e-9
+    assert np.array_equal(on, layer == 0)  # 30 cm is 12 % of the depth: far outside the 2.5 % tolerance
+    # Three layers of a third each: no surface holds half the segment, so it has no plane.
+    rays, depth, normals, _, _ = _wall_with_objects(0.33, 0.33)
+    assert accepted_plane(rays, normals, depth, PlaneConfig()) is None

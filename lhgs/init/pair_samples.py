@@ -149,6 +149,8 @@ def _consistent_kernel(scale, shift, gate, pair, pair_i, pair_j, prior_i, rotate
         z_j = scale[fj] * d_j[n] + shift[fj]
         ok[n] = z_j > 0 and abs(z - z_j) <= gate * z_j
         if local and ok[n]:
+            # The differences need their neighbours inside the image (a clamped one sees no crease).
+            inside = u >= 1.5 and u <= shapes[fj, 1] - 1.5 and v >= 1.5 and v <= shapes[fj, 0] - 1.5
             right, ok_r = bilinear_at(inverse, valid, shapes, fj, u + 1.0, v)
             left, ok_l = bilinear_at(inverse, valid, shapes, fj, u - 1.0, v)
             down, ok_d = bilinear_at(inverse, valid, shapes, fj, u, v + 1.0)
@@ -156,7 +158,7 @@ def _consistent_kernel(scale, shift, gate, pair, pair_i, pair_j, prior_i, rotate
             # Inverse depth is affine in the pixel position on a plane: a second difference above
             # the tolerance is an edge or a crease, where the interpolation mixes two surfaces.
             bent = max(abs(right + left - 2.0 * inv), abs(down + up - 2.0 * inv)) > crease_rel * inv
-            ok[n] = ok_r and ok_l and ok_d and ok_u and not bent
+            ok[n] = inside and ok_r and ok_l and ok_d and ok_u and not bent
             # d prior = -d inverse * prior^2
             grad_j[n, 0] = -0.5 * (right - left) * d_j[n] * d_j[n]
             grad_j[n, 1] = -0.5 * (down - up) * d_j[n] * d_j[n]

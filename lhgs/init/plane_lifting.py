@@ -49,8 +49,8 @@ class PlaneConfig:
     # ... and the segment is a plane only when at least this share of its pixels is on it:
     # below, the plane is not the segment's main surface but a part of a mixed one.
     min_inlier_share: float = 0.5
-    # Trimmed refits (fit, keep the inliers, refit): 3 settle the inlier set of a wall with an
-    # object in front, starting from the fit to all pixels whose normal agrees.
+    # Least-trimmed-squares refits (each on the half of the pixels nearest the last plane): 3
+    # settle on a wall with an object in front over up to about half its pixels.
     trim_iterations: int = 3
     # A pixel's prior normal must lie within this angle (degrees) of the plane normal to be on it:
     # looser than the segment's median test (max_normal_angle_deg), since single prior normals are
@@ -185,7 +185,9 @@ def accepted_plane(rays: np.ndarray, normals: np.ndarray, depth: np.ndarray, cfg
 
     A trimmed fit: a segment from mean-shift on depth and normals often holds, beside its wall, an
     object in front of it whose normals face the same way, and a least-squares plane through both
-    fits neither: the fit is repeated on the pixels within ``inlier_tolerance_rel`` of the last plane.
+    fits neither. Least trimmed squares first (each refit on the half of the pixels nearest the
+    last plane, which converges on the main surface while it holds over half the pixels), then
+    one refit on the pixels within ``inlier_tolerance_rel`` of that plane.
     """
     points = rays * depth[:, None]
     on = depth > 0
@@ -193,10 +195,12 @@ def accepted_plane(rays: np.ndarray, normals: np.ndarray, depth: np.ndarray, cfg
         return None
     plane = fit_plane(points[on])
     for _ in range(cfg.trim_iterations):
-        on = plane_inliers(rays, normals, depth, plane, cfg)
-        if on.sum() < 3:
-            return None
-        plane = fit_plane(points[on])
+        distance = np.where(on, np.abs(points @ plane.normal - plane.offset) / np.maximum(depth, 1e-12), np.inf)
+        plane = fit_plane(points[distance <= np.median(distance[on])])
+    on = plane_inliers(rays, normals, depth, plane, cfg)
+    if on.sum() < 3:
+        return None
+    plane = fit_plane(points[on])
     on = plane_inliers(rays, normals, depth, plane, cfg)
     if on.sum() < max(3, cfg.min_inlier_share * len(depth)):
         return None
