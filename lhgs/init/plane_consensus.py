@@ -52,7 +52,11 @@ class ConsensusConfig:
     # Huber IRLS steps; 5 settle the weights well below the warp.
     iterations: int = 5
     # Refit each frame's scale and shift to the consensus planes it sees, then the consensus.
-    realign: bool = True
+    # Off by default: after the scaffold's joint warp alignment (lhgs.init.warp_alignment) an
+    # affine refit to a frame's few planes only undoes its warp correction (one frame's straight-on
+    # wall leaves scale and shift degenerate; docs/benchmarks.md). Turn it on together with
+    # ``PlaneScaffold.warp_alignment = False``: after the per-frame global alignment alone it helps.
+    realign: bool = False
     # A realignment may move the frame's median depth at most this share (10 %, well above the
     # few per cent it corrects); a larger move means a wrong merge, and the frame keeps its own.
     max_realign_rel: float = 0.1
