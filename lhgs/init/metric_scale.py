@@ -94,9 +94,10 @@ def estimate_metric_scale(views: list[FrameView], align_cfg: GlobalAlignmentConf
     log_s = _golden_section(profile, low, high, cfg.refine_steps)
     log_s = min([log_s, grid[best]], key=profile)  # the refinement never ends worse than the grid
     value, at_frame0 = cache[log_s], _inconsistency(samples, pairs, start, search_cfg, cfg)
+    final = samples if search_cfg == align_cfg else None  # the alignment's own samples: no need to redraw them
     if at_frame0 - value < cfg.min_gain:
-        return MetricScale(1.0, align_frames(views, align_cfg), at_frame0, int(pairs.sum()))  # unobservable: frame 0's scale stands
-    return MetricScale(float(np.exp(log_s)), align_frames(views, align_cfg, float(np.exp(log_s))), value, int(pairs.sum()))
+        return MetricScale(1.0, align_frames(views, align_cfg, samples=final), at_frame0, int(pairs.sum()))  # unobservable: frame 0's scale stands
+    return MetricScale(float(np.exp(log_s)), align_frames(views, align_cfg, float(np.exp(log_s)), final), value, int(pairs.sum()))
 
 
 def _inconsistency(samples: PairSamples, pairs: np.ndarray, solved: GlobalAlignment, align_cfg: GlobalAlignmentConfig, cfg: MetricScaleConfig) -> float:
