@@ -85,3 +85,18 @@ def test_drifting_centres_are_partly_recovered(tmp_path):
             device = -views[5].viewmat[:3, :3].T @ views[5].viewmat[:3, 3]
             np.testing.assert_allclose(centre - device, warped.centre_correction_m[5], atol=1e-12)
     assert errors[True] < 0.6 * errors[False]
+
+
+def test_frames_with_their_own_intrinsics_use_their_own_grids():
+    from lhgs.init.warp_alignment import _bilinear_per_frame
+    from lhgs.init.warp_field import WarpGrid
+
+    wide = WarpGrid.of_image(np.array([[50.0, 0, 40], [0, 50.0, 30], [0, 0, 1]]), 60, 80, 4, 3)
+    narrow = WarpGrid.of_image(np.array([[100.0, 0, 40], [0, 100.0, 30], [0, 0, 1]]), 60, 80, 4, 3)
+    xy = np.random.default_rng(2).uniform(-0.4, 0.4, size=(200, 2))
+    frames = np.arange(200) % 2
+    index, weight = _bilinear_per_frame([wide, narrow], frames, xy)
+    for f, grid in enumerate((wide, narrow)):
+        expect = grid.bilinear(xy[frames == f])
+        np.testing.assert_array_equal(index[frames == f], expect[0])
+        np.testing.assert_array_equal(weight[frames == f], expect[1])

@@ -22,7 +22,7 @@ def _oblique_wall(n: int = 400) -> PlaneSamples:
 
 
 def _term(segment: PlaneSamples) -> Planarity:
-    return Planarity([segment], GRID, sigma=0.005, samples_per_segment=30.0, shift_col=1, node_col=2)
+    return Planarity([segment], [GRID], sigma=0.005, samples_per_segment=30.0, shift_col=1, node_col=2)
 
 
 def test_an_exact_plane_costs_nothing_and_a_warp_or_shift_bends_it():

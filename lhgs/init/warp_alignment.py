@@ -140,7 +140,8 @@ def refine_with_warps(views: list[FrameView], solved: GlobalAlignment, align_cfg
     ``fix_reference``: frame 0's depth is the scaffold's reference as it is (its scale, shift
     and warp held; the paper's step 0) instead of the gauge holding the frames' mean depth."""
     count = len(views)
-    grid = WarpGrid.of_image(views[0].K, *views[0].prior.shape, cfg.nodes_x, cfg.nodes_y)  # one image size per capture
+    grids = [WarpGrid.of_image(v.K, *v.prior.shape, cfg.nodes_x, cfg.nodes_y) for v in views]  # a frame may have its own intrinsics
+    grid = grids[0]  # the node layout, common to all frames
     size = _HEAD + grid.size
     samples = pair_samples(views, replace(align_cfg, pixel_stride=cfg.pixel_stride))
     geometry = _PairGeometry(views, samples)
@@ -158,14 +159,25 @@ def refine_with_warps(views: list[FrameView], solved: GlobalAlignment, align_cfg
     if not cfg.correct_centres:
         free[:, _CENTRE] = False
     free = free.ravel()
-    planarity = [Planarity(segments, grid, cfg.planarity_sigma, cfg.samples_per_segment, _SHIFT, _HEAD)] if segments else []
+    planarity = [Planarity(segments, grids, cfg.planarity_sigma, cfg.samples_per_segment, _SHIFT, _HEAD)] if segments else []
     for _ in range(cfg.rounds):
         alpha = np.exp(x[:, _LOG_SCALE])
         rows = samples.rows(alpha, alpha * x[:, _SHIFT], cfg.gate_rel, align_cfg.min_pair_fraction, geometry.trans(x[:, _CENTRE]), cfg.crease_rel)
-        data = _Data(rows, linked, grid, geometry, x, cfg)
+        data = _Data(rows, linked, grids, geometry, x, cfg)
         x = _levenberg_marquardt(x, [data, prior, *planarity], prior, free, cfg.steps)
     scale = np.where(linked, np.exp(x[:, _LOG_SCALE]), np.nan)
-    return WarpedAlignment(scale, np.where(linked, x[:, _SHIFT], np.nan), x[:, _HEAD:].copy(), x[:, _CENTRE].copy(), [grid] * count)
+    return WarpedAlignment(scale, np.where(linked, x[:, _SHIFT], np.nan), x[:, _HEAD:].copy(), x[:, _CENTRE].copy(), grids)
+
+
+def _bilinear_per_frame(grids: list[WarpGrid], frames: np.ndarray, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Node indices and bilinear weights [N, 4] of positions xy [N, 2] on the grids of their ``frames`` [N]."""
+    if all(g == grids[0] for g in grids):
+        return grids[0].bilinear(xy)
+    index, weight = np.zeros((len(xy), 4), np.int64), np.zeros((len(xy), 4))
+    for f in np.unique(frames):
+        sel = frames == f
+        index[sel], weight[sel] = grids[f].bilinear(xy[sel])
+    return index, weight
 
 
 class _PairGeometry:
@@ -186,7 +198,7 @@ class _Data:
     """The samples of one round, with what does not change within it: pair weights, warp nodes,
     and where each sample landed, to move it with the centre corrections to first order."""
 
-    def __init__(self, rows: PairRows, linked: np.ndarray, grid: WarpGrid, geometry: _PairGeometry, x: np.ndarray, cfg: WarpAlignmentConfig):
+    def __init__(self, rows: PairRows, linked: np.ndarray, grids: list[WarpGrid], geometry: _PairGeometry, x: np.ndarray, cfg: WarpAlignmentConfig):
         keep = np.flatnonzero(linked[rows.frame_i] & linked[rows.frame_j])
         self.fi, self.fj, self.q, self.d_i, self.d_j = rows.frame_i[keep], rows.frame_j[keep], rows.q[keep], rows.prior_i[keep], rows.prior_j[keep]
         pair = rows.pair[keep]
@@ -197,8 +209,8 @@ class _Data:
         self.tz = rows.tz[keep] - (self.axis * self._moved(x)).sum(1)
         self.weight = cfg.samples_per_pair / np.bincount(pair, minlength=rows.i.size)[pair] / cfg.residual_sigma**2  # [N]
         self.huber = cfg.residual_sigma
-        self.index_i, self.bil_i = grid.bilinear(rows.xy_i[keep])
-        self.index_j, self.bil_j = grid.bilinear(rows.xy_j[keep])
+        self.index_i, self.bil_i = _bilinear_per_frame(grids, self.fi, rows.xy_i[keep])
+        self.index_j, self.bil_j = _bilinear_per_frame(grids, self.fj, rows.xy_j[keep])
         # d (u, v) / d (camera-j point) at the landing, pixels per metre, as [N, 2, 3] rows:
         # fx / z (1, 0, -x/z) and fy / z (0, 1, -y/z), z the landing depth of the round.
         xy, fxy = rows.xy_j[keep], geometry.samples.intrinsics[pair, :2]

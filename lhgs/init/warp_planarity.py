@@ -33,9 +33,9 @@ class PlaneSamples:
 class Planarity:
     """The robust flatness cost of all segments, each weighing ``samples_per_segment`` samples
     of residual std ``sigma`` (relative inverse depth), over unknowns laid out per frame as
-    (.., b at ``shift_col``, warp nodes from ``node_col``)."""
+    (.., b at ``shift_col``, warp nodes from ``node_col``); ``grids``: each frame's warp grid."""
 
-    def __init__(self, segments: list[PlaneSamples], grid: WarpGrid, sigma: float, samples_per_segment: float, shift_col: int, node_col: int):
+    def __init__(self, segments: list[PlaneSamples], grids: list[WarpGrid], sigma: float, samples_per_segment: float, shift_col: int, node_col: int):
         self.segments = segments
         self.sigma = sigma
         self.shift_col, self.node_col = shift_col, node_col
@@ -43,6 +43,7 @@ class Planarity:
         for seg in segments:
             design = np.column_stack([seg.xy, np.ones(len(seg.prior))])
             self.basis.append(np.linalg.qr(design)[0])  # [n, 3] orthonormal span of (x, y, 1)
+            grid = grids[seg.frame]
             index, weight = grid.bilinear(seg.xy)
             dense = np.zeros((len(seg.prior), grid.size))
             np.add.at(dense, (np.arange(len(seg.prior))[:, None], index), weight)
