@@ -100,3 +100,16 @@ def test_frames_with_their_own_intrinsics_use_their_own_grids():
         expect = grid.bilinear(xy[frames == f])
         np.testing.assert_array_equal(index[frames == f], expect[0])
         np.testing.assert_array_equal(weight[frames == f], expect[1])
+
+
+@pytest.mark.parametrize("yaws", [[0.0], [0.0, 3.0]])
+def test_frames_without_pairs_are_left_as_they_are(tmp_path, yaws):
+    # One frame, or two looking opposite ways: no pair sample; the priors alone keep every
+    # frame at its start (warp 0, no correction), and the scaffold runs through.
+    capture = write_room(tmp_path, n_frames=len(yaws), yaws_rad=np.array(yaws))
+    scaffold = PlaneScaffold()
+    frames, solved, segments = _inputs(capture, scaffold)
+    warped = refine_with_warps([f.view for f in frames], solved, scaffold.global_alignment, WarpAlignmentConfig(), None, segments)
+    assert np.abs(warped.nodes).max() < 1e-6 and np.abs(warped.centre_correction_m).max() < 1e-6
+    assert warped.scale[0] == solved.scale[0]
+    assert len(scaffold.run(capture).points) > 0

@@ -185,7 +185,7 @@ class _PairGeometry:
 
     def __init__(self, views: list[FrameView], samples: PairSamples):
         self.samples = samples
-        self.rot_j = np.stack([views[j].viewmat[:3, :3] for j in samples.j]).reshape(-1, 3, 3)  # [P, 3, 3]
+        self.rot_j = np.array([views[j].viewmat[:3, :3] for j in samples.j]).reshape(-1, 3, 3)  # [P, 3, 3]
 
     def trans(self, correction: np.ndarray) -> np.ndarray:
         """[P, 3] relative translations (camera j axes, metres) with centre corrections [F, 3]:
