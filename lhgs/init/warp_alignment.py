@@ -10,22 +10,23 @@ with c_t a smooth warp (lhgs.init.warp_field), and its camera centre is the devi
 correction d_t (metres, world axes). All frames' log alpha_t, b_t, d_t and warp nodes are solved
 together from every pixel sample of every overlapping pair (lhgs.init.pair_samples): the log
 depth ratio of a pixel of frame i carried into frame j against frame j's depth there, robust
-(Huber), each pair weighing the same. Why each part:
+(Huber), each pair weighing the same; and from the flatness of each frame's planes
+(lhgs.init.warp_planarity). Why each part:
 
 - the warp: one scale per frame leaves each frame's left-to-right tilt, and chained over the
   overlaps of a sweep the tilts add up to a drift of the scales by several per cent;
 - the centres: device positions drift by centimetres over a sweep (about 2 cm/s for ARKit),
-  as much as the lighthouse baseline's parallax, and a pair's relative translation along the
-  view axis enters its depth ratio directly;
-- the priors: the shifts about each frame's planar estimate (the shift common to all frames is
-  nearly unobservable under rotation, where z + c stays consistent), the warps small and smooth,
-  the centre corrections a random walk in time from frame 0's, and the mean log scale at the
-  start's (the metric scale search's), which the pairs see only through the small parallax.
+  as much as the lighthouse baseline's parallax. A correction moves a sample's depth along
+  frame j's axis (exactly) and where it lands (to first order, by frame j's prior gradient);
+- the flatness: a warp that every frame shares as a function of the viewing direction is
+  consistent in every overlap, but it bends walls;
+- the priors: the shifts about each frame's planar estimate (freed, they trade against the
+  warps), the warps small and smooth, the centre corrections a random walk in time from frame
+  0's, and the frames' mean depth at the start's (the metric scale search's), which the pairs see
+  only through the small parallax.
 
-The lateral effect of a centre correction (where a pixel lands) is left to the re-projection
-between rounds; within a round only the depth along the view axis moves. Levenberg-Marquardt on
-fixed samples, the samples re-projected between rounds. Rotation drift (a degree over a sweep)
-is not corrected.
+Levenberg-Marquardt on fixed samples, the samples re-projected between rounds. Rotation drift
+(a degree over a sweep) is not corrected. docs/decisions.md has the measurements behind each choice.
 """
 
 from __future__ import annotations
@@ -37,6 +38,7 @@ import numpy as np
 from scipy.sparse import csc_matrix
 from scipy.sparse.linalg import splu
 
+from lhgs.config import require_positive
 from lhgs.init.global_alignment import (
     FrameView,
     GlobalAlignment,
@@ -107,11 +109,9 @@ class WarpAlignmentConfig:
     steps: int = 3
 
     def validate(self) -> None:
-        if min(self.nodes_x, self.nodes_y, self.pixel_stride, self.rounds) < 1 or self.steps < 0:
-            raise ValueError("nodes_x, nodes_y, pixel_stride and rounds must be >= 1, steps >= 0")
-        stds = (self.gate_rel, self.residual_sigma, self.samples_per_pair, self.warp_sigma, self.warp_step_sigma, self.shift_sigma_rel, self.gauge_sigma, self.centre_drift_m_per_s, self.frame_interval_s)
-        if min(stds) <= 0:
-            raise ValueError("gate_rel, residual_sigma, samples_per_pair, the prior stds, centre_drift_m_per_s and frame_interval_s must be positive")
+        if min(self.nodes_x, self.nodes_y, self.pixel_stride, self.plane_pixel_step, self.rounds) < 1 or self.steps < 0:
+            raise ValueError("nodes_x, nodes_y, pixel_stride, plane_pixel_step and rounds must be >= 1, steps >= 0")
+        require_positive(self, "crease_rel", "gate_rel", "residual_sigma", "samples_per_pair", "warp_sigma", "warp_step_sigma", "shift_sigma_rel", "gauge_sigma", "centre_drift_m_per_s", "frame_interval_s", "planarity_sigma", "samples_per_segment")
 
 
 @dataclass
