@@ -15,6 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from lhgs.init.huber import huber_weights
+
 
 @dataclass(frozen=True)
 class ShiftConfig:
@@ -78,7 +80,7 @@ def fit_planar_shift(prior: np.ndarray, labels: np.ndarray, rays: np.ndarray, no
         residual = gy + shift * gx  # n . X - c_s per pixel, prior units
         offset = np.abs(_group_mean(y + shift * g, seg, weights, count))[seg]
         rel = np.abs(residual) / np.maximum(offset, 1e-12)
-        weights = np.minimum(1.0, cfg.huber_rel / np.maximum(rel, 1e-12))
+        weights = huber_weights(rel, cfg.huber_rel)
     total = float(np.sqrt((_demean(g, seg, np.ones_like(g), count) ** 2).mean()) / np.abs(g).mean())
     consistent = float((d + shift <= 0).mean()) <= cfg.max_nonpositive_share
     return ShiftFit(shift, total >= cfg.min_total_spread and consistent, int(np.unique(seg).size))

@@ -7,6 +7,8 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
+from lhgs.init.huber import huber_weights
+
 
 @dataclass(frozen=True)
 class Plane:
@@ -61,7 +63,7 @@ def fit_plane_huber(points: np.ndarray, weights: np.ndarray, huber_m: float, ite
     plane = fit_plane(points, weights)
     for _ in range(iterations):
         distance = np.abs(points @ plane.normal - plane.offset)
-        plane = fit_plane(points, weights * np.minimum(1.0, huber_m / np.maximum(distance, 1e-12)))
+        plane = fit_plane(points, weights * huber_weights(distance, huber_m))
     return plane
 
 

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from lhgs.init.huber import huber_cost, huber_weights
 from lhgs.init.sphere_camera import E_Z, project
 
 # LM damping: start, bounds and the factor it changes by after a rejected/accepted step.
@@ -49,13 +50,13 @@ def bundle_adjust(rotations: np.ndarray, points: np.ndarray, obs: Observations, 
     ``loss_scale_px``) of the reprojection errors; camera ``fixed_camera`` stays fixed."""
     R = np.array(rotations, dtype=np.float64)
     X = np.array(points, dtype=np.float64)
-    cost = _huber_cost(reprojection_px(R, X, obs, radius_m, K), loss_scale_px)
+    cost = huber_cost(np.linalg.norm(reprojection_px(R, X, obs, radius_m, K), axis=1), loss_scale_px)
     lam = _LAMBDA_START
     for _ in range(max_iterations):
         d_rot, d_pts = _lm_step(R, X, obs, radius_m, K, fixed_camera, loss_scale_px, lam)
         R_new = Rotation.from_rotvec(d_rot).as_matrix() @ R  # left perturbation, as in the Jacobian
         X_new = X + d_pts
-        new_cost = _huber_cost(reprojection_px(R_new, X_new, obs, radius_m, K), loss_scale_px)
+        new_cost = huber_cost(np.linalg.norm(reprojection_px(R_new, X_new, obs, radius_m, K), axis=1), loss_scale_px)
         if new_cost < cost:
             done = cost - new_cost < _REL_TOL * cost
             R, X, cost, lam = R_new, X_new, new_cost, max(lam / _LAMBDA_FACTOR, _LAMBDA_MIN)
@@ -66,11 +67,6 @@ def bundle_adjust(rotations: np.ndarray, points: np.ndarray, obs: Observations, 
             if lam > _LAMBDA_MAX:
                 break
     return R, X
-
-
-def _huber_cost(res: np.ndarray, k: float) -> float:
-    s = np.linalg.norm(res, axis=1)
-    return float(np.sum(np.where(s <= k, 0.5 * s**2, k * s - 0.5 * k**2)))
 
 
 def _lm_step(R: np.ndarray, X: np.ndarray, obs: Observations, radius_m: float, K: np.ndarray, fixed: int,
@@ -89,7 +85,7 @@ def _lm_step(R: np.ndarray, X: np.ndarray, obs: Observations, radius_m: float, K
     J_c = -d_proj @ _skew(q)  # d(exp(d) R X) / d d = -[R X]_x
     J_p = d_proj @ Rm
     s = np.linalg.norm(res, axis=1)
-    w = np.where(s <= k, 1.0, k / np.maximum(s, 1e-12))[:, None, None]  # Huber IRLS weights
+    w = huber_weights(s, k)[:, None, None]
     J_cT, J_pT = np.swapaxes(J_c, 1, 2) * w, np.swapaxes(J_p, 1, 2) * w
     U = np.zeros((n_cam, 3, 3))
     V = np.zeros((n_pts, 3, 3))

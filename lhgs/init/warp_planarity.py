@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from lhgs.init.huber import huber_cost, huber_weights
 from lhgs.init.warp_field import WarpGrid
 
 
@@ -60,8 +61,7 @@ class Planarity:
     def cost(self, x: np.ndarray) -> float:
         total = 0.0
         for k in range(len(self.segments)):
-            r = np.abs(self._residual(k, x)[0])
-            total += self.weight[k] * float(np.sum(np.where(r <= self.sigma, 0.5 * r * r, self.sigma * (r - 0.5 * self.sigma))))
+            total += huber_cost(np.abs(self._residual(k, x)[0]), self.sigma, self.weight[k])
         return total
 
     def add_to(self, hessian: np.ndarray, gradient: np.ndarray, x: np.ndarray) -> None:
@@ -73,7 +73,7 @@ class Planarity:
             shifted = seg.prior + x[seg.frame, self.shift_col]
             raw = np.column_stack([-y / shifted, -y[:, None] * self.bilinear[k]])  # d y / d (b, nodes)
             jac = (raw - q @ (q.T @ raw)) / mean
-            w = self.weight[k] * np.minimum(1.0, self.sigma / np.maximum(np.abs(r), 1e-12))
+            w = self.weight[k] * huber_weights(np.abs(r), self.sigma)
             cols = seg.frame * size + np.concatenate([[self.shift_col], np.arange(self.node_col, size)])
             hessian[np.ix_(cols, cols)] += jac.T @ (w[:, None] * jac)
             gradient[cols] += jac.T @ (w * r)
