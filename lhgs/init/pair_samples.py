@@ -105,9 +105,9 @@ class PairSamples:
         of it), off edges and creases."""
         pair = self.pair
         trans = self.trans if trans is None else np.ascontiguousarray(trans, np.float64)
-        ok, d_j, xy_j = np.empty(pair.size, bool), np.empty(pair.size), np.empty((pair.size, 2))
         local = crease_rel is not None
-        grad_j = np.zeros((pair.size if local else 0, 2))
+        ok, d_j = np.empty(pair.size, bool), np.empty(pair.size)
+        xy_j, grad_j = np.zeros((pair.size if local else 0, 2)), np.zeros((pair.size if local else 0, 2))  # written for local rows only
         _consistent_kernel(np.asarray(scale, np.float64), np.asarray(shift, np.float64), float(gate), pair, self.i, self.j, self.prior_i, self.rotated, trans, self.intrinsics, self.inverse, self.valid, self.shapes, ok, d_j, xy_j, local, float(crease_rel or 0.0), grad_j)
         kept, rows = _kept_rows(ok, pair, np.maximum(min_fraction * self.sampled, 8))
         tz = self.tz[rows] if trans is self.trans else trans[pair[rows], 2]
@@ -123,10 +123,10 @@ class PairSamples:
 @numba.njit(cache=True, parallel=True)
 def _consistent_kernel(scale, shift, gate, pair, pair_i, pair_j, prior_i, rotated, trans, intrinsics, inverse, valid, shapes, ok, d_j, xy_j, local, crease_rel, grad_j):
     """Writes ``ok`` [N] (sample n lands inside frame j, on a valid prior, within the relative
-    depth ``gate``), ``d_j`` [N] (frame j's prior there, 1 where it has none) and ``xy_j`` [N, 2]
-    (where it lands, normalised camera coordinates of frame j), and with ``local`` ``grad_j``
-    [N, 2] (frame j's prior gradient there by central differences; not ok where a neighbour has
-    no prior or the landing sits on a crease, see PairSamples.rows) for scale, shift
+    depth ``gate``) and ``d_j`` [N] (frame j's prior there, 1 where it has none), and with
+    ``local`` ``xy_j`` [N, 2] (where it lands, normalised camera coordinates of frame j) and
+    ``grad_j`` [N, 2] (frame j's prior gradient there by central differences; not ok where a
+    neighbour has no prior or the landing sits on a crease, see PairSamples.rows) for scale, shift
     [F]; pair, prior_i [N]; rotated [N, 3]; per pair pair_i, pair_j [P], trans [P, 3] (metres) and
     intrinsics [P, 4] (fx, fy, cx, cy of frame j, pixels); inverse, valid [F, H, W]; shapes [F, 2]."""
     for n in numba.prange(prior_i.size):
@@ -134,12 +134,11 @@ def _consistent_kernel(scale, shift, gate, pair, pair_i, pair_j, prior_i, rotate
         fi, fj = pair_i[p], pair_j[p]
         z_i = scale[fi] * prior_i[n] + shift[fi]
         x, y, z = rotated[n, 0] * z_i + trans[p, 0], rotated[n, 1] * z_i + trans[p, 1], rotated[n, 2] * z_i + trans[p, 2]
-        d_j[n], ok[n], xy_j[n, 0], xy_j[n, 1] = 1.0, False, 0.0, 0.0
+        d_j[n], ok[n] = 1.0, False
         if not (np.isfinite(scale[fi]) and np.isfinite(scale[fj]) and z_i > 0 and z > 1e-6):
             continue
         u = intrinsics[p, 0] * x / z + intrinsics[p, 2]
         v = intrinsics[p, 1] * y / z + intrinsics[p, 3]
-        xy_j[n, 0], xy_j[n, 1] = x / z, y / z
         if not (u >= 0.5 and u <= shapes[fj, 1] - 0.5 and v >= 0.5 and v <= shapes[fj, 0] - 0.5):
             continue
         inv, ok_j = bilinear_at(inverse, valid, shapes, fj, u, v)
@@ -159,6 +158,7 @@ def _consistent_kernel(scale, shift, gate, pair, pair_i, pair_j, prior_i, rotate
             # the tolerance is an edge or a crease, where the interpolation mixes two surfaces.
             bent = max(abs(right + left - 2.0 * inv), abs(down + up - 2.0 * inv)) > crease_rel * inv
             ok[n] = inside and ok_r and ok_l and ok_d and ok_u and not bent
+            xy_j[n, 0], xy_j[n, 1] = x / z, y / z
             # d prior = -d inverse * prior^2
             grad_j[n, 0] = -0.5 * (right - left) * d_j[n] * d_j[n]
             grad_j[n, 1] = -0.5 * (down - up) * d_j[n] * d_j[n]

@@ -132,12 +132,11 @@ def lift_frame(inp: FrameInputs, seg_cfg: SegmentationConfig, plane_cfg: PlaneCo
         else:
             plane_depth = depth[pixels]
             found = plane, plane_inliers(inp.rays[pixels], inp.normals[pixels], plane_depth, plane, plane_cfg)
-        if found is None:
-            lift.depth[pixels] = np.where(plane_depth > 0, plane_depth, np.nan)
+        plane, on = found if found is not None else (None, np.zeros(pixels.size, bool))
+        lift.depth[pixels[~on]] = np.where(plane_depth[~on] > 0, plane_depth[~on], np.nan)  # off the plane: their own depth
+        if plane is None:
             lift.rejected_planes += 1
             continue
-        plane, on = found
-        lift.depth[pixels[~on]] = np.where(plane_depth[~on] > 0, plane_depth[~on], np.nan)
         pixels = pixels[on]
         lifted = lift_onto_plane(inp.rays[pixels], plane, plane_cfg.min_incidence_cos)
         lift.grazing_pixels += int(np.isnan(lifted).sum())
@@ -195,13 +194,13 @@ def accepted_plane(rays: np.ndarray, normals: np.ndarray, depth: np.ndarray, cfg
         return None
     plane = fit_plane(points[on])
     for _ in range(cfg.trim_iterations):
-        distance = np.where(on, np.abs(points @ plane.normal - plane.offset) / np.maximum(depth, 1e-12), np.inf)
+        distance = np.where(on, _relative_distances(points, depth, plane), np.inf)
         plane = fit_plane(points[distance <= np.median(distance[on])])
-    on = plane_inliers(rays, normals, depth, plane, cfg)
+    on = _inliers(points, normals, depth, plane, cfg)
     if on.sum() < 3:
         return None
     plane = fit_plane(points[on])
-    on = plane_inliers(rays, normals, depth, plane, cfg)
+    on = _inliers(points, normals, depth, plane, cfg)
     if on.sum() < max(3, cfg.min_inlier_share * len(depth)):
         return None
     if plane.rms_m > cfg.max_rms_fraction * float(np.median(depth[on])):
@@ -215,6 +214,16 @@ def accepted_plane(rays: np.ndarray, normals: np.ndarray, depth: np.ndarray, cfg
 def plane_inliers(rays: np.ndarray, normals: np.ndarray, depth: np.ndarray, plane: Plane, cfg: PlaneConfig) -> np.ndarray:
     """[N] bool: pixels (rays [N, 3], aligned z-depths [N] in metres, prior normals [N, 3]) whose
     point lies within ``inlier_tolerance_rel`` of its depth of ``plane`` and whose normal agrees."""
-    distance = np.abs((rays * depth[:, None]) @ plane.normal - plane.offset)
+    return _inliers(rays * depth[:, None], normals, depth, plane, cfg)
+
+
+def _inliers(points: np.ndarray, normals: np.ndarray, depth: np.ndarray, plane: Plane, cfg: PlaneConfig) -> np.ndarray:
+    """``plane_inliers`` of camera points [N, 3] (metres) at z-depths [N]."""
     facing = normals @ plane.normal >= np.cos(np.radians(cfg.max_pixel_normal_angle_deg))
-    return (depth > 0) & (distance <= cfg.inlier_tolerance_rel * depth) & facing
+    with np.errstate(invalid="ignore"):
+        return (depth > 0) & (_relative_distances(points, depth, plane) <= cfg.inlier_tolerance_rel) & facing
+
+
+def _relative_distances(points: np.ndarray, depth: np.ndarray, plane: Plane) -> np.ndarray:
+    """[N] distance of camera points [N, 3] to ``plane``, as a share of their z-depths [N]."""
+    return np.abs(points @ plane.normal - plane.offset) / np.maximum(depth, 1e-12)

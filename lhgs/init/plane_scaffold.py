@@ -133,14 +133,14 @@ class PlaneScaffold:
         for k, (i, frame) in enumerate(zip(indices, frames)):
             intr, viewmat = capture.frames[i].intrinsics, capture.frames[i].viewmat
             proj = project_points(points.means(), points.normals(), viewmat, intr.K(), intr.height, intr.width, self.occlusion_tolerance)
-            fallback = (k > 0 and frame.singular) or not solved.constrained[k]
-            if fallback:
+            singular, unlinked = k > 0 and frame.singular, not solved.constrained[k]
+            if singular or unlinked:
                 frame.use_raw_prior()  # the fallbacks carry a raw prior's alignment over
             matches = self._matches(proj, intr, frame.prior, frame.positive, frame.normals)
             refine = True
-            if k > 0 and frame.singular:
+            if singular:
                 scale, shift, reason = scale, fit_l1_shift(matches.prior, matches.depth, scale) if len(matches.prior) else shift, "singular"
-            elif not solved.constrained[k]:
+            elif unlinked:
                 reason = "low_overlap"  # no pair links the frame to the others: the previous alignment
             else:
                 scale, shift = float(solved.scale[k]), float(solved.shift[k])
@@ -213,9 +213,8 @@ class PlaneScaffold:
         warped = refine_with_warps([f.view for f in frames], solved, self.global_alignment, self.warp, None if None in times else np.array(times), segments, fix_reference=not self.metric_scale)
         for k, frame in enumerate(frames):
             if np.isfinite(warped.scale[k]):
-                corrected = np.exp(warped.grids[k].log_factor(warped.nodes[k], frame.rays[:, :2])) * (frame.prior + warped.shift[k])
                 frame.raw_prior = frame.prior
-                frame.prior = np.where(frame.positive, corrected, frame.prior)
+                frame.prior = np.where(frame.positive, warped.corrected_prior(k, frame.prior, frame.rays[:, :2]), frame.prior)
                 frame.positive = frame.positive & (frame.prior > 0)
                 frame.viewmat = warped.viewmat(k, frame.view.viewmat)
         shift = np.where(np.isfinite(warped.scale), 0.0, solved.shift)

@@ -45,6 +45,7 @@ from lhgs.init.global_alignment import (
     GlobalAlignmentConfig,
     pair_samples,
 )
+from lhgs.init.huber import huber_cost, huber_weights
 from lhgs.init.pair_samples import PairRows, PairSamples
 from lhgs.init.warp_field import WarpGrid
 from lhgs.init.warp_planarity import Planarity, PlaneSamples
@@ -122,9 +123,13 @@ class WarpedAlignment:
     centre_correction_m: np.ndarray  # [F, 3] added to each device camera centre (world axes)
     grids: list[WarpGrid]  # [F]
 
+    def corrected_prior(self, k: int, prior: np.ndarray, xy: np.ndarray) -> np.ndarray:
+        """[P] frame k's raw prior [P] at positions xy [P, 2], shifted and unwarped: depth / alpha_k."""
+        return np.exp(self.grids[k].log_factor(self.nodes[k], xy)) * (prior + self.shift[k])
+
     def depth(self, k: int, prior: np.ndarray, xy: np.ndarray) -> np.ndarray:
         """[P] frame k's z-depth (metres) of its raw prior [P] at positions xy [P, 2]."""
-        return self.scale[k] * np.exp(self.grids[k].log_factor(self.nodes[k], xy)) * (prior + self.shift[k])
+        return self.scale[k] * self.corrected_prior(k, prior, xy)
 
     def viewmat(self, k: int, device: np.ndarray) -> np.ndarray:
         """[4, 4] frame k's OpenCV world-to-camera pose: the ``device`` one [4, 4], centre corrected."""
@@ -243,13 +248,12 @@ class _Data:
         return np.where(np.isfinite(r), r, 10.0 * self.huber), carried, total, prior_j
 
     def cost(self, x: np.ndarray) -> float:
-        r = np.abs(self.residuals(x)[0])
-        return float(np.sum(self.weight * np.where(r <= self.huber, 0.5 * r * r, self.huber * (r - 0.5 * self.huber))))
+        return huber_cost(np.abs(self.residuals(x)[0]), self.huber, self.weight)
 
     def add_to(self, hessian: np.ndarray, gradient: np.ndarray, x: np.ndarray) -> None:
         """Adds the Gauss-Newton Hessian [U, U] and gradient [U] of the robust cost at x [F, U] (IRLS weights)."""
         r, cols, vals = self.jacobian(x)
-        robust = self.weight * np.minimum(1.0, self.huber / np.maximum(np.abs(r), 1e-12))
+        robust = self.weight * huber_weights(np.abs(r), self.huber)
         _accumulate(cols, vals, robust, r, hessian, gradient)
 
     def jacobian(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
