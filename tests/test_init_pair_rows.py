@@ -1,6 +1,7 @@
 """The compiled projection and depth gate of ``PairSamples.rows``: the same samples, bit for bit,
 as the plain array arithmetic it replaced, and exact on the analytic box room (a plane's inverse
-depth is affine in pixel coordinates, so its bilinear interpolation is exact)."""
+depth is affine in pixel coordinates, so its bilinear interpolation is exact); ``ratios`` keeps
+the same samples, with their log ratios computed where they land."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ import pytest
 
 from lhgs.geometry.convention import c2w_gl_to_viewmat
 from lhgs.init.global_alignment import FrameView, candidate_pairs
-from lhgs.init.pair_samples import PairSamples, group_median
+from lhgs.init.pair_samples import PairSamples
 from lhgs.init.zbuffer import sample_bilinear_stack
 from tests.analytic_room import lighthouse_c2w, trace_box
 
@@ -72,5 +73,21 @@ def test_exact_priors_give_zero_log_ratios(views):
     assert rows.kept.sum() >= len(views) - 1  # at least the neighbours of the sweep overlap
     # Depth at scale 1, shift 0 is metric: a plane's samples agree to rounding; only the cells
     # straddling a room edge interpolate across two planes, too few to move a pair's median.
-    median = group_median(rows.log_ratios(np.zeros(2 * len(views))), rows.pair, samples.i.size)[rows.kept]
+    median = samples.ratios(ones, zeros, 0.05, 0.05).medians()[rows.kept]
     np.testing.assert_allclose(median, 0.0, atol=1e-9)
+
+
+@pytest.mark.parametrize("gate", [10.0, 0.05])
+def test_ratios_are_the_log_ratios_of_the_rows_in_place(views, gate):
+    samples = PairSamples(views, candidate_pairs(views, 0.8), stride=2)
+    rng = np.random.default_rng(5)
+    scale = np.exp(rng.normal(0.0, 0.2, len(views)))
+    scale[5] = np.nan
+    shift = rng.normal(0.0, 0.1, len(views))
+    rows = samples.rows(scale, shift, gate, 0.05)
+    ratios = samples.ratios(scale, shift, gate, 0.05)
+    np.testing.assert_array_equal(ratios.kept, rows.kept)
+    kept_samples = np.flatnonzero(np.isfinite(ratios.log_ratio))
+    np.testing.assert_array_equal(samples.pair[kept_samples], rows.pair)  # the same samples, in order
+    x = np.stack([np.log(scale), shift / scale], axis=1).ravel()
+    np.testing.assert_allclose(ratios.log_ratio[kept_samples], rows.log_ratios(x), rtol=0, atol=1e-12)

@@ -1,4 +1,4 @@
-"""Stacked pair samples: the per-group median agrees with numpy's nanmedian, the stacked bilinear
+"""Stacked pair samples: the per-pair median and capped mean agree with numpy's, the stacked bilinear
 sampler with scipy's linear interpolation and, padded images included, with the one-image sampler."""
 
 from __future__ import annotations
@@ -7,18 +7,23 @@ import numpy as np
 import pytest
 from scipy.ndimage import map_coordinates
 
-from lhgs.init.pair_samples import group_median
+from lhgs.init.pair_samples import PairRatios
 from lhgs.init.zbuffer import sample_bilinear, sample_bilinear_stack
 
 
-def test_group_median_matches_nanmedian_per_group():
+def test_pair_medians_and_capped_means_match_numpy_per_pair():
     rng = np.random.default_rng(0)
-    group = rng.integers(0, 7, 500)
-    values = rng.normal(size=500)
-    values[rng.random(500) < 0.1] = np.nan
-    values[group == 3] = np.nan  # a group with no value left: NaN, as nanmedian of all-NaN
-    expected = [np.nanmedian(values[group == g]) if np.isfinite(values[group == g]).any() else np.nan for g in range(9)]
-    np.testing.assert_allclose(group_median(values, group, 9), expected, equal_nan=True)
+    start = np.array([0, 60, 60, 130, 200, 209])  # pair 1 has no sample, pair 4 too few to keep
+    values = rng.normal(scale=0.2, size=start[-1])
+    values[rng.random(values.size) < 0.1] = np.nan
+    values[130:200] = np.nan  # pair 3: no consistent sample
+    kept = np.array([True, False, True, False, False])
+    ratios = PairRatios(kept, values, start)
+    runs = [values[a:b] for a, b in zip(start[:-1], start[1:])]
+    expected = [np.nanmedian(r) if np.isfinite(r).any() else np.nan for r in runs]
+    np.testing.assert_allclose(ratios.medians(), expected, equal_nan=True)
+    capped = [np.nanmean(np.minimum(np.abs(r), 0.1)) if k else 0.1 for r, k in zip(runs, kept)]
+    np.testing.assert_allclose(ratios.capped_means(0.1), capped, rtol=1e-14)
 
 
 def test_stacked_bilinear_matches_each_image():

@@ -27,7 +27,7 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-from lhgs.init.pair_samples import PairRows, PairSamples, group_median
+from lhgs.init.pair_samples import PairRatios, PairSamples
 
 
 @dataclass(frozen=True)
@@ -87,12 +87,12 @@ def align_frames(views: list[FrameView], cfg: GlobalAlignmentConfig, reference_s
     pairs = 0
     for gate in cfg.gates_rel:
         scale = np.exp(log_scale)
-        rows = samples.rows(scale, scale * shift, gate, cfg.min_pair_fraction)
-        constrained = linked_to_first(count, rows)
-        pairs = int((rows.kept & constrained[rows.i]).sum())  # a kept pair's frames are linked together
+        ratios = samples.ratios(scale, scale * shift, gate, cfg.min_pair_fraction)
+        constrained = linked_to_first(count, samples.i, samples.j, ratios.kept)
+        pairs = int((ratios.kept & constrained[samples.i]).sum())  # a kept pair's frames are linked together
         if pairs == 0:
             break
-        log_scale = _solve_log_scales(rows, count, constrained, log_scale, shift)
+        log_scale = _solve_log_scales(samples.i, samples.j, ratios, count, constrained, log_scale)
     scale = np.where(constrained, np.exp(log_scale), np.nan)
     return GlobalAlignment(scale, np.where(constrained, scale * shift, np.nan), constrained, pairs)
 
@@ -112,21 +112,20 @@ def candidate_pairs(views: list[FrameView], max_angle_fov: float) -> list[tuple[
     return list(zip(i.tolist(), j.tolist()))
 
 
-def linked_to_first(count: int, rows: PairRows) -> np.ndarray:
-    """[F] bool: frames connected to frame 0 through the kept pairs of ``rows``."""
-    i, j = rows.i[rows.kept], rows.j[rows.kept]
+def linked_to_first(count: int, pair_i: np.ndarray, pair_j: np.ndarray, kept: np.ndarray) -> np.ndarray:
+    """[F] bool: frames connected to frame 0 through the pairs (pair_i, pair_j) [P] marked ``kept`` [P]."""
+    i, j = pair_i[kept], pair_j[kept]
     graph = coo_matrix((np.ones(i.size), (i, j)), shape=(count, count))
     _, component = connected_components(graph, directed=False)
     return component == component[0]
 
 
-def _solve_log_scales(rows: PairRows, count: int, constrained: np.ndarray, log_scale: np.ndarray, shift: np.ndarray) -> np.ndarray:
-    """Log scales [F] from each pair's median log depth ratio at the current shifts: the linear
-    least squares over log alpha (log alpha_0 kept) of  log alpha_j - log alpha_i = median ratio."""
-    x = np.stack([log_scale, shift], axis=1).ravel()
-    used = np.flatnonzero(rows.kept & constrained[rows.i] & constrained[rows.j])
-    fi, fj = rows.i[used], rows.j[used]
-    median = group_median(rows.log_ratios(x), rows.pair, rows.i.size)[used]
+def _solve_log_scales(pair_i: np.ndarray, pair_j: np.ndarray, ratios: PairRatios, count: int, constrained: np.ndarray, log_scale: np.ndarray) -> np.ndarray:
+    """Log scales [F] from each pair's median log depth ratio at the current scales and shifts:
+    the linear least squares over log alpha (log alpha_0 kept) of  log alpha_j - log alpha_i = median ratio."""
+    used = np.flatnonzero(ratios.kept & constrained[pair_i] & constrained[pair_j])
+    fi, fj = pair_i[used], pair_j[used]
+    median = ratios.medians()[used]
     target = median - log_scale[fi] + log_scale[fj]  # the ratio without the current scales
     free = np.flatnonzero(constrained)[1:]
     column = np.full(count, -1)

@@ -76,16 +76,18 @@ def estimate_metric_scale(views: list[FrameView], align_cfg: GlobalAlignmentConf
     start = align_frames(views, search_cfg, samples=samples)
     # One fixed pair set, those consistent at frame 0's own scale: a pair lost or gained at
     # another scale would make the profile jump.
-    at_start = samples.rows(start.scale, start.shift, align_cfg.gates_rel[-1], align_cfg.min_pair_fraction)
+    at_start = samples.ratios(start.scale, start.shift, align_cfg.gates_rel[-1], align_cfg.min_pair_fraction)
     pairs = at_start.kept & start.constrained[samples.i] & start.constrained[samples.j]  # [P]
     if not pairs.any():
         return MetricScale(1.0, align_frames(views, align_cfg), float("nan"), 0)
+    at_frame0 = _inconsistency(samples, pairs, start, search_cfg, cfg)
     cache: dict[float, float] = {}  # log scale -> inconsistency
+    solutions: dict[float, GlobalAlignment] = {}  # log scale -> alignment
 
     def profile(log_s: float) -> float:
         if log_s not in cache:
-            solved = align_frames(views, search_cfg, float(np.exp(log_s)), samples)
-            cache[log_s] = _inconsistency(samples, pairs, solved, search_cfg, cfg)
+            solutions[log_s] = align_frames(views, search_cfg, float(np.exp(log_s)), samples)
+            cache[log_s] = _inconsistency(samples, pairs, solutions[log_s], search_cfg, cfg)
         return cache[log_s]
 
     grid = np.linspace(np.log(cfg.min_scale), np.log(cfg.max_scale), cfg.grid_points)
@@ -93,25 +95,19 @@ def estimate_metric_scale(views: list[FrameView], align_cfg: GlobalAlignmentConf
     low, high = grid[max(best - 1, 0)], grid[min(best + 1, grid.size - 1)]
     log_s = _golden_section(profile, low, high, cfg.refine_steps)
     log_s = min([log_s, grid[best]], key=profile)  # the refinement never ends worse than the grid
-    value, at_frame0 = cache[log_s], _inconsistency(samples, pairs, start, search_cfg, cfg)
-    final = samples if search_cfg == align_cfg else None  # the alignment's own samples: no need to redraw them
-    if at_frame0 - value < cfg.min_gain:
-        return MetricScale(1.0, align_frames(views, align_cfg, samples=final), at_frame0, int(pairs.sum()))  # unobservable: frame 0's scale stands
-    return MetricScale(float(np.exp(log_s)), align_frames(views, align_cfg, float(np.exp(log_s)), final), value, int(pairs.sum()))
+    if at_frame0 - cache[log_s] < cfg.min_gain:
+        return MetricScale(1.0, start if search_cfg == align_cfg else align_frames(views, align_cfg), at_frame0, int(pairs.sum()))  # unobservable: frame 0's scale stands
+    # On the alignment's own samples the search's solution at the found scale is the alignment.
+    alignment = solutions[log_s] if search_cfg == align_cfg else align_frames(views, align_cfg, float(np.exp(log_s)))
+    return MetricScale(float(np.exp(log_s)), alignment, cache[log_s], int(pairs.sum()))
 
 
 def _inconsistency(samples: PairSamples, pairs: np.ndarray, solved: GlobalAlignment, align_cfg: GlobalAlignmentConfig, cfg: MetricScaleConfig) -> float:
     """Mean over the pairs marked in ``pairs`` [P] of the pair's mean capped |log depth ratio|
     under ``solved``; a pair left without co-visible pixels (or a frame left unlinked) counts as
     fully inconsistent."""
-    x = np.stack([np.log(solved.scale), solved.shift / solved.scale], axis=1).ravel()  # [2F] (log alpha, b)
-    rows = samples.rows(solved.scale, solved.shift, cfg.covisibility_gate_rel, align_cfg.min_pair_fraction)
-    residual = np.minimum(np.nan_to_num(np.abs(rows.log_ratios(x)), nan=cfg.residual_cap), cfg.residual_cap)
-    count = np.bincount(rows.pair, minlength=pairs.size)
-    total = np.bincount(rows.pair, weights=residual, minlength=pairs.size)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        costs = np.where(rows.kept, total / count, cfg.residual_cap)
-    return float(np.mean(costs[pairs]))
+    ratios = samples.ratios(solved.scale, solved.shift, cfg.covisibility_gate_rel, align_cfg.min_pair_fraction)
+    return float(np.mean(ratios.capped_means(cfg.residual_cap)[pairs]))
 
 
 def _golden_section(f, low: float, high: float, steps: int) -> float:

@@ -51,6 +51,27 @@ class PairRows:
             return np.log(self.q * alpha_i * (self.prior_i + b_i) + self.tz) - np.log(alpha_j * (self.prior_j + b_j))
 
 
+@dataclass
+class PairRatios:
+    """Every sample's log depth ratio at one set of scales and shifts, in place (samples stay
+    grouped by pair), for the statistics that need no more than a value per sample."""
+
+    kept: np.ndarray  # [P] bool: enough consistent samples for the pair to count
+    log_ratio: np.ndarray  # [N] log(frame i's depth carried into frame j / frame j's there); NaN: not consistent
+    start: np.ndarray  # [P + 1] each pair's first sample; pair p owns log_ratio[start[p]:start[p + 1]]
+
+    def medians(self) -> np.ndarray:
+        """[P] each pair's median log ratio over its consistent samples (NaN: none)."""
+        out = np.empty(self.kept.size)
+        _group_median_kernel(self.log_ratio, self.start, out)
+        return out
+
+    def capped_means(self, cap: float) -> np.ndarray:
+        """[P] each pair's mean of min(|log ratio|, cap) over its consistent samples; ``cap``
+        for a pair not kept (fully inconsistent)."""
+        return _capped_means(self.log_ratio, self.start, self.kept, cap)
+
+
 class PairSamples:
     """Frame i's every ``stride``-th pixel (rows and columns) of each pair (i, j) in ``pairs``."""
 
@@ -85,6 +106,7 @@ class PairSamples:
         self.intrinsics = np.array(intrinsics).reshape(-1, 4)  # [P, 4] fx, fy, cx, cy of frame j (pixels)
         self.frame_i, self.frame_j = self.i[self.pair], self.j[self.pair]  # [N] frames of each sample
         self.q, self.tz = self.rotated[:, 2].copy(), self.trans[self.pair, 2]  # [N] contiguous for the per-pass gathers
+        self.start = np.concatenate([[0], np.cumsum(np.bincount(self.pair, minlength=len(pairs)))]).astype(np.int64)  # [P + 1]
         # Inverse depth is affine in pixel coordinates on a plane: interpolating it is exact there,
         # whereas interpolated depth is biased the same way in every pair (depth is convex).
         height, width = self.shapes.max(0) if len(views) else (0, 0)
@@ -116,6 +138,15 @@ class PairSamples:
             rows_ij.xy_i, rows_ij.xy_j, rows_ij.grad_j = self.xy_i[rows], xy_j[rows], grad_j[rows]
         return rows_ij
 
+    def ratios(self, scale: np.ndarray, shift: np.ndarray, gate: float, min_fraction: float) -> PairRatios:
+        """The log depth ratios of the samples ``rows`` keeps under the same arguments (NaN for
+        the others), computed where each sample lands instead of gathered afterwards: what the
+        global alignment's passes and the metric scale search's profile need."""
+        log_ratio = np.empty(self.pair.size)
+        _ratio_kernel(np.asarray(scale, np.float64), np.asarray(shift, np.float64), float(gate), self.pair, self.i, self.j, self.prior_i, self.rotated, self.trans, self.intrinsics, self.inverse, self.valid, self.shapes, log_ratio)
+        kept = _drop_thin_pairs(log_ratio, self.start, np.maximum(min_fraction * self.sampled, 8))
+        return PairRatios(kept, log_ratio, self.start)
+
 
 # Compiled: the metric scale search evaluates about 250k samples per pass, 92 passes a run; numpy
 # spent 34 ms a pass on its two dozen full-length temporaries (docs/benchmarks.md). The pass is
@@ -131,22 +162,9 @@ def _consistent_kernel(scale, shift, gate, pair, pair_i, pair_j, prior_i, rotate
     intrinsics [P, 4] (fx, fy, cx, cy of frame j, pixels); inverse, valid [F, H, W]; shapes [F, 2]."""
     for n in numba.prange(prior_i.size):
         p = pair[n]
-        fi, fj = pair_i[p], pair_j[p]
-        z_i = scale[fi] * prior_i[n] + shift[fi]
-        x, y, z = rotated[n, 0] * z_i + trans[p, 0], rotated[n, 1] * z_i + trans[p, 1], rotated[n, 2] * z_i + trans[p, 2]
-        d_j[n], ok[n] = 1.0, False
-        if not (np.isfinite(scale[fi]) and np.isfinite(scale[fj]) and z_i > 0 and z > 1e-6):
-            continue
-        u = intrinsics[p, 0] * x / z + intrinsics[p, 2]
-        v = intrinsics[p, 1] * y / z + intrinsics[p, 3]
-        if not (u >= 0.5 and u <= shapes[fj, 1] - 0.5 and v >= 0.5 and v <= shapes[fj, 0] - 0.5):
-            continue
-        inv, ok_j = bilinear_at(inverse, valid, shapes, fj, u, v)
-        if not ok_j:
-            continue
-        d_j[n] = 1.0 / inv
-        z_j = scale[fj] * d_j[n] + shift[fj]
-        ok[n] = z_j > 0 and abs(z - z_j) <= gate * z_j
+        fj = pair_j[p]
+        ok[n], x, y, z, u, v, inv, z_j = _land(n, scale, shift, gate, pair, pair_i, pair_j, prior_i, rotated, trans, intrinsics, inverse, valid, shapes)
+        d_j[n] = 1.0 / inv if np.isfinite(inv) else 1.0
         if local and ok[n]:
             # The differences need their neighbours inside the image (a clamped one sees no crease).
             inside = u >= 1.5 and u <= shapes[fj, 1] - 1.5 and v >= 1.5 and v <= shapes[fj, 0] - 1.5
@@ -162,6 +180,65 @@ def _consistent_kernel(scale, shift, gate, pair, pair_i, pair_j, prior_i, rotate
             # d prior = -d inverse * prior^2
             grad_j[n, 0] = -0.5 * (right - left) * d_j[n] * d_j[n]
             grad_j[n, 1] = -0.5 * (down - up) * d_j[n] * d_j[n]
+
+
+@numba.njit(cache=True, inline="always")
+def _land(n, scale, shift, gate, pair, pair_i, pair_j, prior_i, rotated, trans, intrinsics, inverse, valid, shapes):
+    """Sample n carried into frame j (arguments as ``_consistent_kernel``'s): (consistent, its
+    camera-j position x, y, z (metres), pixel u, v, frame j's inverse prior there, frame j's
+    depth there z_j; NaN where it does not land on a valid prior)."""
+    p = pair[n]
+    fi, fj = pair_i[p], pair_j[p]
+    z_i = scale[fi] * prior_i[n] + shift[fi]
+    x, y, z = rotated[n, 0] * z_i + trans[p, 0], rotated[n, 1] * z_i + trans[p, 1], rotated[n, 2] * z_i + trans[p, 2]
+    if not (np.isfinite(scale[fi]) and np.isfinite(scale[fj]) and z_i > 0 and z > 1e-6):
+        return False, x, y, z, np.nan, np.nan, np.nan, np.nan
+    u = intrinsics[p, 0] * x / z + intrinsics[p, 2]
+    v = intrinsics[p, 1] * y / z + intrinsics[p, 3]
+    if not (u >= 0.5 and u <= shapes[fj, 1] - 0.5 and v >= 0.5 and v <= shapes[fj, 0] - 0.5):
+        return False, x, y, z, u, v, np.nan, np.nan
+    inv, ok_j = bilinear_at(inverse, valid, shapes, fj, u, v)
+    if not ok_j:
+        return False, x, y, z, u, v, np.nan, np.nan
+    z_j = scale[fj] * (1.0 / inv) + shift[fj]
+    return z_j > 0 and abs(z - z_j) <= gate * z_j, x, y, z, u, v, inv, z_j
+
+
+@numba.njit(cache=True, parallel=True)
+def _ratio_kernel(scale, shift, gate, pair, pair_i, pair_j, prior_i, rotated, trans, intrinsics, inverse, valid, shapes, log_ratio):
+    """Writes ``log_ratio`` [N]: log(z / z_j) of each consistent sample (``_land``), NaN for the others."""
+    for n in numba.prange(prior_i.size):
+        ok, _, _, z, _, _, _, z_j = _land(n, scale, shift, gate, pair, pair_i, pair_j, prior_i, rotated, trans, intrinsics, inverse, valid, shapes)
+        log_ratio[n] = np.log(z) - np.log(z_j) if ok else np.nan
+
+
+@numba.njit(cache=True)
+def _drop_thin_pairs(log_ratio, start, min_count):
+    """kept [P]: the pairs with at least ``min_count`` [P] consistent (non-NaN) samples; the
+    others' samples are set to NaN in ``log_ratio`` [N]."""
+    kept = np.zeros(min_count.size, np.bool_)
+    for p in range(min_count.size):
+        count = 0
+        for n in range(start[p], start[p + 1]):
+            count += not np.isnan(log_ratio[n])
+        kept[p] = count >= min_count[p]
+        if not kept[p]:
+            log_ratio[start[p] : start[p + 1]] = np.nan
+    return kept
+
+
+@numba.njit(cache=True)
+def _capped_means(log_ratio, start, kept, cap):
+    out = np.full(kept.size, cap)
+    for p in range(kept.size):
+        if kept[p]:
+            total, count = 0.0, 0
+            for n in range(start[p], start[p + 1]):
+                if not np.isnan(log_ratio[n]):
+                    total += min(abs(log_ratio[n]), cap)
+                    count += 1
+            out[p] = total / count
+    return out
 
 
 @numba.njit(cache=True)
@@ -181,19 +258,6 @@ def _kept_rows(ok, pair, min_count):
             rows[size] = n
             size += 1
     return kept, rows[:size]
-
-
-def group_median(values: np.ndarray, group: np.ndarray, count: int) -> np.ndarray:
-    """Median [count] of ``values`` [N] per ``group`` [N] (ints < count), NaNs ignored; NaN for
-    a group without values (numpy's nanmedian per group)."""
-    # A stable sort by group alone is a linear radix pass (a no-op on the pair-ordered rows);
-    # each group's median then comes from its own two middle order statistics, with no value sort.
-    order = np.argsort(group, kind="stable")
-    sizes = np.bincount(group, minlength=count)
-    start = np.concatenate([[0], np.cumsum(sizes)])
-    out = np.empty(count)
-    _group_median_kernel(np.asarray(values, np.float64)[order], start, out)
-    return out
 
 
 @numba.njit(cache=True, parallel=True)
