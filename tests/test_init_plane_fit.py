@@ -20,6 +20,18 @@ def test_points_on_a_plane_give_it_back_facing_the_camera():
     assert np.array_equal(weighted.normal, plane.normal) and weighted.offset == plane.offset and weighted.rms_m == plane.rms_m
 
 
+def test_noisy_weighted_fit_is_the_total_least_squares_plane():
+    rng = np.random.default_rng(3)
+    points = np.c_[rng.uniform(-1, 1, (400, 2)), 3.0 + 0.01 * rng.normal(size=400)] + [0.0, 0.0, 0.2] * rng.uniform(-1, 1, (400, 1))
+    weights = rng.uniform(0.1, 2.0, 400)
+    plane = fit_plane(points, weights)
+    centroid = (weights[:, None] * points).sum(0) / weights.sum()
+    _, sing, vt = np.linalg.svd(np.sqrt(weights)[:, None] * (points - centroid))  # the closed form
+    np.testing.assert_allclose(plane.normal, -np.sign(vt[2] @ centroid) * vt[2], atol=1e-12)
+    assert abs(plane.offset - plane.normal @ centroid) < 1e-12
+    assert abs(plane.rms_m - sing[2] / np.sqrt(weights.sum())) < 1e-12
+
+
 def _reference_lift(rays, plane, min_cos):
     n_dot_r = rays @ plane.normal
     cos = np.abs(n_dot_r) / np.linalg.norm(rays, axis=1)

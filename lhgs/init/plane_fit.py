@@ -30,11 +30,14 @@ def fit_plane(points: np.ndarray, weights: np.ndarray | None = None) -> Plane:
         total = weights.sum()
         centroid = column_sums(weights[:, None] * points) / total
         centred = np.sqrt(weights)[:, None] * (points - centroid)
-    _, sing, vt = np.linalg.svd(centred, full_matrices=False)
-    normal = vt[-1]
+    # The 3 x 3 scatter matrix's eigenvectors are the SVD's right singular vectors; squaring the
+    # spread costs nothing here (planes of centimetre noise over metres, in float64). The RMS is
+    # taken from the distances, not the eigenvalue, whose rounding would show as 1e-8 m on a plane.
+    normal = np.linalg.eigh(centred.T @ centred)[1][:, 0]
     if normal @ centroid > 0:  # face the camera at the origin
         normal = -normal
-    rms = float(sing[-1] / np.sqrt(total)) if len(sing) == 3 else 0.0
+    distance = centred @ normal
+    rms = float(np.sqrt(distance @ distance / total))
     return Plane(normal, float(normal @ centroid), rms)
 
 

@@ -35,8 +35,7 @@ from dataclasses import dataclass, replace
 
 import numba
 import numpy as np
-from scipy.sparse import csc_matrix
-from scipy.sparse.linalg import splu
+from scipy.linalg import cho_factor, cho_solve
 
 from lhgs.config import require_positive
 from lhgs.init.global_alignment import (
@@ -304,7 +303,7 @@ class _Priors:
         gauge[linked, _HEAD:] = 1.0 / (linked.sum() * grid.size)
         # ... and of the shifted median prior, so that the gauge holds the frames' median depth
         gauge[linked, _SHIFT] = 1.0 / (linked.sum() * (np.nan_to_num(median, nan=1.0) + start[:, _SHIFT]))[linked]
-        self.gauge = gauge.ravel()  # kept apart from the sparse Hessian: a rank-one term, dense
+        self.gauge = gauge.ravel()  # kept apart from the Hessian: a rank-one term over every frame
         self.gauge_weight = 1.0 / cfg.gauge_sigma**2 if hold_mean_depth else 0.0
         # The log scales carry no prior but the gauge, whose mean is the start's mean log scale:
         # their means are the start's own, the warps' 0.
@@ -321,11 +320,15 @@ class _Priors:
         gradient += self.hessian @ d + self.gauge_weight * (self.gauge @ d) * self.gauge
 
     def solve(self, hessian: np.ndarray, rhs: np.ndarray, idx: np.ndarray) -> np.ndarray:
-        """(hessian + the gauge's rank-one Hessian)^-1 rhs over the unknowns ``idx``: one sparse
-        factorisation (frames couple only with the frames they overlap) and Sherman-Morrison."""
-        lu = splu(csc_matrix(hessian))
+        """(hessian + the gauge's rank-one Hessian)^-1 rhs over the unknowns ``idx``: one Cholesky
+        factorisation and Sherman-Morrison. Dense: a few hundred unknowns with about a sixth of the
+        entries non-zero (frames couple with their overlaps), which a sparse LU factorised in twice
+        the time."""
         u = self.gauge[idx]
-        a, b = lu.solve(rhs), lu.solve(u)
+        try:
+            a, b = cho_solve(cho_factor(hessian), np.stack([rhs, u], axis=1)).T
+        except np.linalg.LinAlgError:  # not positive definite at this damping: a step that fails, so more damping
+            return np.full(idx.size, np.nan)
         return a - b * (self.gauge_weight * (u @ a)) / (1.0 + self.gauge_weight * (u @ b))
 
 
