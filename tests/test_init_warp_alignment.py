@@ -113,3 +113,27 @@ def test_frames_without_pairs_are_left_as_they_are(tmp_path, yaws):
     assert np.abs(warped.nodes).max() < 1e-6 and np.abs(warped.centre_correction_m).max() < 1e-6
     assert warped.scale[0] == solved.scale[0]
     assert len(scaffold.run(capture).points) > 0
+
+
+def test_a_planar_shift_its_pairs_contradict_is_released(tmp_path):
+    # Exact priors; frame 7's planar shift estimate is off by 30 % of its median prior (what a
+    # prior's wave does to some frames). Its pairs want it back: released, it returns to within
+    # 4 % (measured 2.5 %) and its depth error drops by over half; held, it stays where it was.
+    capture = write_room(tmp_path)
+    scaffold = PlaneScaffold(metric_scale=False)
+    frames = [scaffold._prepare(capture, i, True, _ScaffoldStats()) for i in capture.train_indices]
+    median = np.median(frames[7].prior[frames[7].positive])
+    frames[7].view.planar_shift = 0.3 * median  # the exact prior's shift is 0
+    solved = scaffold._align([f.view for f in frames], _ScaffoldStats())
+    segments = [s for k, f in enumerate(frames) for s in scaffold._plane_samples(k, f, solved.scale[k], solved.shift[k])]
+    worst = {}
+    for tolerance in (0.08, np.inf):
+        warped = refine_with_warps([f.view for f in frames], solved, scaffold.global_alignment, WarpAlignmentConfig(shift_release_rel=tolerance), None, segments)
+        logs = _log_errors(capture, frames, lambda k, f: warped.depth(k, f.prior, f.rays[:, :2]))
+        worst[tolerance] = np.abs(logs[7]).max()
+        if np.isfinite(tolerance):
+            assert abs(warped.shift[7]) < 0.04 * median
+            assert np.all(np.abs(warped.shift[np.arange(len(frames)) != 7]) < 0.01 * median)  # the others held
+        else:
+            assert warped.shift[7] == pytest.approx(0.3 * median, rel=1e-3)
+    assert worst[0.08] < 0.5 * worst[np.inf]

@@ -85,6 +85,15 @@ class WarpAlignmentConfig:
     # Prior std of a frame's shift about its planar estimate, as a share of its median prior.
     # Small: freed, the shifts trade against the warps and scales (measured, docs/decisions.md).
     shift_sigma_rel: float = 1e-4
+    # A frame's shift is released (its prior dropped) after the first round when the pairs
+    # contradict its planar estimate: the shift they prefer, with the frame's other unknowns
+    # re-solved and every other frame held, lies more than this share of its median prior away.
+    # A prior's smooth warp biases the planar estimate by a few per cent and, on some frames, by
+    # 20-90 % (the fit cannot tell a wave from a shift); freeing only those, the pairs place
+    # them from well-held neighbours, where freeing every shift lets shifts and warps trade.
+    # 8 %: above the planar estimates' typical error, below the errors that cost completeness
+    # (docs/benchmarks.md); inf keeps every planar estimate.
+    shift_release_rel: float = 0.08
     # Prior std of the mean log scale of all frames about the start's (0.1 %).
     gauge_sigma: float = 0.001
     # RMS drift of the device camera centre per second (metres): ARKit's relative-pose drift
@@ -111,7 +120,7 @@ class WarpAlignmentConfig:
     def validate(self) -> None:
         if min(self.nodes_x, self.nodes_y, self.pixel_stride, self.plane_pixel_step, self.rounds) < 1 or self.steps < 0:
             raise ValueError("nodes_x, nodes_y, pixel_stride, plane_pixel_step and rounds must be >= 1, steps >= 0")
-        require_positive(self, "crease_rel", "gate_rel", "residual_sigma", "samples_per_pair", "warp_sigma", "warp_step_sigma", "shift_sigma_rel", "gauge_sigma", "centre_drift_m_per_s", "frame_interval_s", "planarity_sigma", "samples_per_segment")
+        require_positive(self, "crease_rel", "gate_rel", "residual_sigma", "samples_per_pair", "warp_sigma", "warp_step_sigma", "shift_sigma_rel", "gauge_sigma", "centre_drift_m_per_s", "frame_interval_s", "planarity_sigma", "samples_per_segment", "shift_release_rel")
 
 
 @dataclass
@@ -164,11 +173,13 @@ def refine_with_warps(views: list[FrameView], solved: GlobalAlignment, align_cfg
         free[:, _CENTRE] = False
     free = free.ravel()
     planarity = [Planarity(segments, grids, cfg.planarity_sigma, cfg.samples_per_segment, _SHIFT, _HEAD)] if segments else []
-    for _ in range(cfg.rounds):
+    for r in range(cfg.rounds):
         alpha = np.exp(x[:, _LOG_SCALE])
         rows = samples.rows(alpha, alpha * x[:, _SHIFT], cfg.gate_rel, align_cfg.min_pair_fraction, geometry.trans(x[:, _CENTRE]), cfg.crease_rel)
         data = _Data(rows, linked, grids, geometry, x, cfg)
         x = _levenberg_marquardt(x, [data, prior, *planarity], prior, free, cfg.steps)
+        if r == 0 and cfg.rounds > 1:
+            x = _release_contradicted_shifts(x, data, prior, free.reshape(x.shape) & linked[:, None], samples.prior_median, cfg.shift_release_rel)
     scale = np.where(linked, np.exp(x[:, _LOG_SCALE]), np.nan)
     return WarpedAlignment(scale, np.where(linked, x[:, _SHIFT], np.nan), x[:, _HEAD:].copy(), x[:, _CENTRE].copy(), grids)
 
@@ -271,12 +282,54 @@ class _Data:
         return r, cols, vals
 
 
+def _release_contradicted_shifts(x: np.ndarray, data: _Data, prior: _Priors, free: np.ndarray, median: np.ndarray, tolerance_rel: float) -> np.ndarray:
+    """x [F, U] with the shift prior dropped from every frame whose pairs contradict it by more
+    than ``tolerance_rel`` of its median prior ``median`` [F] (``WarpAlignmentConfig.shift_release_rel``),
+    and such a frame's shift moved to where its pairs want it. ``free`` [F, U]: the unknowns."""
+    hessian, gradient = np.zeros((x.size, x.size)), np.zeros(x.size)
+    data.add_to(hessian, gradient, x)
+    prior.add_to(hessian, gradient, x)
+    weight = prior.shift_weights()  # [F], 0: free already
+    columns = np.arange(x.shape[0]) * x.shape[1] + _SHIFT
+    hessian[columns, columns] -= weight  # a frame's own block meets no other shift prior
+    gradient[columns] -= weight * (x[:, _SHIFT] - prior.mean[columns])
+    wanted = _own_shift_steps(hessian, gradient, free)
+    with np.errstate(invalid="ignore"):
+        released = (weight > 0) & (np.abs(wanted) > tolerance_rel * median)
+    prior.release_shifts(released)
+    out = x.copy()
+    for f in np.flatnonzero(released):
+        # The frame's median depth kept: the scale follows the shift (the pairs pin that depth;
+        # a whole step of scale and shift runs far along the valley where the two trade).
+        before, after = median[f] + x[f, _SHIFT], median[f] + x[f, _SHIFT] + wanted[f]
+        if after > 0:
+            out[f, _SHIFT] += wanted[f]
+            out[f, _LOG_SCALE] += np.log(before / after)
+    return out
+
+
+def _own_shift_steps(hessian: np.ndarray, gradient: np.ndarray, free: np.ndarray) -> np.ndarray:
+    """[F] each frame's shift in the Gauss-Newton step of its own free unknowns (``free`` [F, U])
+    with every other frame held (the gauge, a hold on all frames at once, left out); NaN where
+    the shift is not free or the frame's block is singular."""
+    count, size = free.shape
+    out = np.full(count, np.nan)
+    for f in np.flatnonzero(free[:, _SHIFT]):
+        idx = f * size + np.flatnonzero(free[f])
+        try:
+            out[f] = np.linalg.solve(hessian[np.ix_(idx, idx)], -gradient[idx])[int(free[f, :_SHIFT].sum())]
+        except np.linalg.LinAlgError:
+            pass
+    return out
+
+
 class _Priors:
     """The quadratic priors, as one constant Hessian [U, U] about a mean: the shifts, the warps,
     the centre random walk and the gauge."""
 
     def __init__(self, planar: np.ndarray, median: np.ndarray, grid: WarpGrid, cfg: WarpAlignmentConfig, start: np.ndarray, linked: np.ndarray, times_s: np.ndarray, hold_mean_depth: bool):
         count, size = start.shape
+        self.count, self.size = count, size
         self.hessian = np.zeros((count * size, count * size))
         self.mean = np.zeros(count * size)  # warps and corrections about 0, shifts about their planar estimates
         diff = grid.differences()
@@ -308,6 +361,16 @@ class _Priors:
         # The log scales carry no prior but the gauge, whose mean is the start's mean log scale:
         # their means are the start's own, the warps' 0.
         self.mean[_LOG_SCALE::size] = np.where(linked, start[:, _LOG_SCALE], 0.0)
+
+    def shift_weights(self) -> np.ndarray:
+        """[F] each frame's shift prior weight (1 / std^2; 0: its shift is free)."""
+        columns = np.arange(self.count) * self.size + _SHIFT
+        return self.hessian[columns, columns].copy()
+
+    def release_shifts(self, frames: np.ndarray) -> None:
+        """Drops the shift priors of ``frames`` [F] (bool)."""
+        columns = np.flatnonzero(frames) * self.size + _SHIFT
+        self.hessian[columns, columns] = 0.0
 
     def cost(self, x: np.ndarray) -> float:
         d = x.ravel() - self.mean
