@@ -21,7 +21,8 @@ depth ratio of a pixel of frame i carried into frame j against frame j's depth t
 - the flatness: a warp that every frame shares as a function of the viewing direction is
   consistent in every overlap, but it bends walls;
 - the priors: the shifts about each frame's planar estimate (freed, they trade against the
-  warps), the warps small and smooth, the centre corrections a random walk in time from frame
+  warps; a frame whose pairs contradict its estimate is released after the first round), the
+  warps small and smooth, the centre corrections a random walk in time from frame
   0's, and the frames' mean depth at the start's (the metric scale search's), which the pairs see
   only through the small parallax.
 
