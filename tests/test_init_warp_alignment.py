@@ -88,14 +88,14 @@ def test_drifting_centres_are_partly_recovered(tmp_path):
 
 
 def test_frames_with_their_own_intrinsics_use_their_own_grids():
-    from lhgs.init.warp_alignment import _bilinear_per_frame
+    from lhgs.init.warp_pairs import bilinear_per_frame
     from lhgs.init.warp_field import WarpGrid
 
     wide = WarpGrid.of_image(np.array([[50.0, 0, 40], [0, 50.0, 30], [0, 0, 1]]), 60, 80, 4, 3)
     narrow = WarpGrid.of_image(np.array([[100.0, 0, 40], [0, 100.0, 30], [0, 0, 1]]), 60, 80, 4, 3)
     xy = np.random.default_rng(2).uniform(-0.4, 0.4, size=(200, 2))
     frames = np.arange(200) % 2
-    index, weight = _bilinear_per_frame([wide, narrow], frames, xy)
+    index, weight = bilinear_per_frame([wide, narrow], frames, xy)
     for f, grid in enumerate((wide, narrow)):
         expect = grid.bilinear(xy[frames == f])
         np.testing.assert_array_equal(index[frames == f], expect[0])

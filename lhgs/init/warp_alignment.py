@@ -34,7 +34,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
-import numba
 import numpy as np
 from scipy.linalg import cho_factor, cho_solve
 
@@ -45,14 +44,11 @@ from lhgs.init.global_alignment import (
     GlobalAlignmentConfig,
     pair_samples,
 )
-from lhgs.init.huber import huber_cost, huber_weights
-from lhgs.init.pair_samples import PairRows, PairSamples
 from lhgs.init.warp_field import WarpGrid
+from lhgs.init.warp_pairs import PairGeometry, PairTerm
 from lhgs.init.warp_planarity import Planarity, PlaneSamples
+from lhgs.init.warp_unknowns import CENTRE, HEAD, LOG_SCALE, SHIFT
 
-# Unknowns of a frame before its warp nodes: log alpha, b, and the centre correction (x, y, z).
-_LOG_SCALE, _SHIFT, _CENTRE = 0, 1, slice(2, 5)
-_HEAD = 5
 
 
 @dataclass(frozen=True)
@@ -156,134 +152,36 @@ def refine_with_warps(views: list[FrameView], solved: GlobalAlignment, align_cfg
     count = len(views)
     grids = [WarpGrid.of_image(v.K, *v.prior.shape, cfg.nodes_x, cfg.nodes_y) for v in views]  # a frame may have its own intrinsics
     grid = grids[0]  # the node layout, common to all frames
-    size = _HEAD + grid.size
+    size = HEAD + grid.size
     samples = pair_samples(views, replace(align_cfg, pixel_stride=cfg.pixel_stride))
-    geometry = _PairGeometry(views, samples)
+    geometry = PairGeometry(views, samples)
     linked = solved.constrained.copy()
     x = np.zeros((count, size))
-    x[:, _LOG_SCALE] = np.log(np.where(linked, solved.scale, 1.0))
-    x[:, _SHIFT] = np.where(linked, solved.shift / np.where(linked, solved.scale, 1.0), 0.0)
+    x[:, LOG_SCALE] = np.log(np.where(linked, solved.scale, 1.0))
+    x[:, SHIFT] = np.where(linked, solved.shift / np.where(linked, solved.scale, 1.0), 0.0)
     times = cfg.frame_interval_s * np.arange(count) if times_s is None else np.asarray(times_s, np.float64)
     prior = _Priors(np.array([v.planar_shift for v in views]), samples.prior_median, grid, cfg, x, linked, times, not fix_reference)
     free = np.repeat(linked, size).reshape(count, size)
-    free[0, _LOG_SCALE] = False  # frame 0's scale is the scaffold's
-    free[0, _CENTRE] = False  # and its centre the device's: the corrections are relative to it
+    free[0, LOG_SCALE] = False  # frame 0's scale is the scaffold's
+    free[0, CENTRE] = False  # and its centre the device's: the corrections are relative to it
     if fix_reference:
         free[0] = False
     if not cfg.correct_centres:
-        free[:, _CENTRE] = False
+        free[:, CENTRE] = False
     free = free.ravel()
-    planarity = [Planarity(segments, grids, cfg.planarity_sigma, cfg.samples_per_segment, _SHIFT, _HEAD)] if segments else []
+    planarity = [Planarity(segments, grids, cfg.planarity_sigma, cfg.samples_per_segment, SHIFT, HEAD)] if segments else []
     for r in range(cfg.rounds):
-        alpha = np.exp(x[:, _LOG_SCALE])
-        rows = samples.rows(alpha, alpha * x[:, _SHIFT], cfg.gate_rel, align_cfg.min_pair_fraction, geometry.trans(x[:, _CENTRE]), cfg.crease_rel)
-        data = _Data(rows, linked, grids, geometry, x, cfg)
+        alpha = np.exp(x[:, LOG_SCALE])
+        rows = samples.rows(alpha, alpha * x[:, SHIFT], cfg.gate_rel, align_cfg.min_pair_fraction, geometry.trans(x[:, CENTRE]), cfg.crease_rel)
+        data = PairTerm(rows, linked, grids, geometry, x, cfg.samples_per_pair, cfg.residual_sigma)
         x = _levenberg_marquardt(x, [data, prior, *planarity], prior, free, cfg.steps)
         if r == 0 and cfg.rounds > 1:
             x = _release_contradicted_shifts(x, data, prior, free.reshape(x.shape) & linked[:, None], samples.prior_median, cfg.shift_release_rel)
-    scale = np.where(linked, np.exp(x[:, _LOG_SCALE]), np.nan)
-    return WarpedAlignment(scale, np.where(linked, x[:, _SHIFT], np.nan), x[:, _HEAD:].copy(), x[:, _CENTRE].copy(), grids)
+    scale = np.where(linked, np.exp(x[:, LOG_SCALE]), np.nan)
+    return WarpedAlignment(scale, np.where(linked, x[:, SHIFT], np.nan), x[:, HEAD:].copy(), x[:, CENTRE].copy(), grids)
 
 
-def _bilinear_per_frame(grids: list[WarpGrid], frames: np.ndarray, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Node indices and bilinear weights [N, 4] of positions xy [N, 2] on the grids of their ``frames`` [N]."""
-    if all(g == grids[0] for g in grids):
-        return grids[0].bilinear(xy)
-    index, weight = np.zeros((len(xy), 4), np.int64), np.zeros((len(xy), 4))
-    for f in np.unique(frames):
-        sel = frames == f
-        index[sel], weight[sel] = grids[f].bilinear(xy[sel])
-    return index, weight
-
-
-class _PairGeometry:
-    """Per pair: frame j's rotation (world to camera), to move the relative translations with the centres."""
-
-    def __init__(self, views: list[FrameView], samples: PairSamples):
-        self.samples = samples
-        self.rot_j = np.array([views[j].viewmat[:3, :3] for j in samples.j]).reshape(-1, 3, 3)  # [P, 3, 3]
-
-    def trans(self, correction: np.ndarray) -> np.ndarray:
-        """[P, 3] relative translations (camera j axes, metres) with centre corrections [F, 3]:
-        R_j (c_i - c_j) with every c moved by its correction."""
-        moved = correction[self.samples.i] - correction[self.samples.j]  # [P, 3]
-        return self.samples.trans + np.einsum("pij,pj->pi", self.rot_j, moved)
-
-
-class _Data:
-    """The samples of one round, with what does not change within it: pair weights, warp nodes,
-    and where each sample landed, to move it with the centre corrections to first order."""
-
-    def __init__(self, rows: PairRows, linked: np.ndarray, grids: list[WarpGrid], geometry: _PairGeometry, x: np.ndarray, cfg: WarpAlignmentConfig):
-        keep = np.flatnonzero(linked[rows.frame_i] & linked[rows.frame_j])
-        self.fi, self.fj, self.q, self.d_i, self.d_j = rows.frame_i[keep], rows.frame_j[keep], rows.q[keep], rows.prior_i[keep], rows.prior_j[keep]
-        pair = rows.pair[keep]
-        self.rot_j = geometry.rot_j[pair]  # [N, 3, 3] frame j's rotation, world to camera
-        self.axis = self.rot_j[:, 2]  # [N, 3] frame j's view axis in world axes
-        self.start = x[:, _CENTRE].copy()  # [F, 3] the round's centre corrections
-        # The device translation along it: the round's minus its corrections, which the residual adds back.
-        self.tz = rows.tz[keep] - (self.axis * self._moved(x)).sum(1)
-        self.weight = cfg.samples_per_pair / np.bincount(pair, minlength=rows.i.size)[pair] / cfg.residual_sigma**2  # [N]
-        self.huber = cfg.residual_sigma
-        self.index_i, self.bil_i = _bilinear_per_frame(grids, self.fi, rows.xy_i[keep])
-        self.index_j, self.bil_j = _bilinear_per_frame(grids, self.fj, rows.xy_j[keep])
-        # d (u, v) / d (camera-j point) at the landing, pixels per metre, as [N, 2, 3] rows:
-        # fx / z (1, 0, -x/z) and fy / z (0, 1, -y/z), z the landing depth of the round.
-        xy, fxy = rows.xy_j[keep], geometry.samples.intrinsics[pair, :2]
-        z = self._carried(x) + rows.tz[keep]
-        self.pixel_jac = np.zeros((keep.size, 2, 3))
-        self.pixel_jac[:, 0, 0], self.pixel_jac[:, 0, 2] = fxy[:, 0] / z, -fxy[:, 0] * xy[:, 0] / z
-        self.pixel_jac[:, 1, 1], self.pixel_jac[:, 1, 2] = fxy[:, 1] / z, -fxy[:, 1] * xy[:, 1] / z
-        # d prior_j / d (frame i's centre, world axes) [N, 3]; frame j's is its negative.
-        self.prior_jac = np.einsum("nk,nkc,ncw->nw", rows.grad_j[keep], self.pixel_jac, self.rot_j)
-
-    def _moved(self, x: np.ndarray) -> np.ndarray:
-        """[N, 3] the change of frame i's centre relative to frame j's (world axes)."""
-        return x[self.fi, _CENTRE] - x[self.fj, _CENTRE]
-
-    def _carried(self, x: np.ndarray) -> np.ndarray:
-        warp_i = np.exp((self.bil_i * x[self.fi[:, None], _HEAD + self.index_i]).sum(1))
-        return self.q * np.exp(x[self.fi, _LOG_SCALE]) * warp_i * (self.d_i + x[self.fi, _SHIFT])
-
-    def residuals(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """At x [F, U]: log depth ratios [N], frame i's carried depth [N], that plus the
-        translation [N], and frame j's shifted prior where the sample lands now [N]."""
-        carried = self._carried(x)
-        moved = self._moved(x)
-        total = carried + self.tz + (self.axis * moved).sum(1)
-        warp_j = np.exp((self.bil_j * x[self.fj[:, None], _HEAD + self.index_j]).sum(1))
-        prior_j = self.d_j + (self.prior_jac * (moved - (self.start[self.fi] - self.start[self.fj]))).sum(1) + x[self.fj, _SHIFT]
-        own = np.exp(x[self.fj, _LOG_SCALE]) * warp_j * prior_j
-        with np.errstate(invalid="ignore", divide="ignore"):
-            r = np.log(total) - np.log(own)
-        return np.where(np.isfinite(r), r, 10.0 * self.huber), carried, total, prior_j
-
-    def cost(self, x: np.ndarray) -> float:
-        return huber_cost(np.abs(self.residuals(x)[0]), self.huber, self.weight)
-
-    def add_to(self, hessian: np.ndarray, gradient: np.ndarray, x: np.ndarray) -> None:
-        """Adds the Gauss-Newton Hessian [U, U] and gradient [U] of the robust cost at x [F, U] (IRLS weights)."""
-        r, cols, vals = self.jacobian(x)
-        robust = self.weight * huber_weights(np.abs(r), self.huber)
-        _accumulate(cols, vals, robust, r, hessian, gradient)
-
-    def jacobian(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(residuals [N], columns [N, 2 * (_HEAD + 4)], values alike): each sample's non-zero
-        derivatives, by frame i's then frame j's unknowns (4 warp nodes each)."""
-        r, carried, total, prior_j = self.residuals(x)
-        size = x.shape[1]
-        share = carried / total  # d r / d log(carried)
-        d_centre = self.axis / total[:, None] - self.prior_jac / prior_j[:, None]  # d r / d (frame i's centre)
-        bi, bj = self.fi * size, self.fj * size
-        centre = np.arange(_CENTRE.start, _CENTRE.stop)
-        cols = np.concatenate([(bi + _LOG_SCALE)[:, None], (bi + _SHIFT)[:, None], bi[:, None] + centre, bi[:, None] + _HEAD + self.index_i,
-                               (bj + _LOG_SCALE)[:, None], (bj + _SHIFT)[:, None], bj[:, None] + centre, bj[:, None] + _HEAD + self.index_j], 1)
-        vals = np.concatenate([share[:, None], (share / (self.d_i + x[self.fi, _SHIFT]))[:, None], d_centre, share[:, None] * self.bil_i,
-                               -np.ones((r.size, 1)), (-1.0 / prior_j)[:, None], -d_centre, -self.bil_j], 1)
-        return r, cols, vals
-
-
-def _release_contradicted_shifts(x: np.ndarray, data: _Data, prior: _Priors, free: np.ndarray, median: np.ndarray, tolerance_rel: float) -> np.ndarray:
+def _release_contradicted_shifts(x: np.ndarray, data: PairTerm, prior: _Priors, free: np.ndarray, median: np.ndarray, tolerance_rel: float) -> np.ndarray:
     """x [F, U] with the shift prior dropped from every frame whose pairs contradict it by more
     than ``tolerance_rel`` of its median prior ``median`` [F] (``WarpAlignmentConfig.shift_release_rel``),
     and such a frame's shift moved to where its pairs want it. ``free`` [F, U]: the unknowns."""
@@ -291,9 +189,9 @@ def _release_contradicted_shifts(x: np.ndarray, data: _Data, prior: _Priors, fre
     data.add_to(hessian, gradient, x)
     prior.add_to(hessian, gradient, x)
     weight = prior.shift_weights()  # [F], 0: free already
-    columns = np.arange(x.shape[0]) * x.shape[1] + _SHIFT
+    columns = np.arange(x.shape[0]) * x.shape[1] + SHIFT
     hessian[columns, columns] -= weight  # a frame's own block meets no other shift prior
-    gradient[columns] -= weight * (x[:, _SHIFT] - prior.mean[columns])
+    gradient[columns] -= weight * (x[:, SHIFT] - prior.mean[columns])
     wanted = _own_shift_steps(hessian, gradient, free)
     with np.errstate(invalid="ignore"):
         released = (weight > 0) & (np.abs(wanted) > tolerance_rel * median)
@@ -302,10 +200,10 @@ def _release_contradicted_shifts(x: np.ndarray, data: _Data, prior: _Priors, fre
     for f in np.flatnonzero(released):
         # The frame's median depth kept: the scale follows the shift (the pairs pin that depth;
         # a whole step of scale and shift runs far along the valley where the two trade).
-        before, after = median[f] + x[f, _SHIFT], median[f] + x[f, _SHIFT] + wanted[f]
+        before, after = median[f] + x[f, SHIFT], median[f] + x[f, SHIFT] + wanted[f]
         if after > 0:
-            out[f, _SHIFT] += wanted[f]
-            out[f, _LOG_SCALE] += np.log(before / after)
+            out[f, SHIFT] += wanted[f]
+            out[f, LOG_SCALE] += np.log(before / after)
     return out
 
 
@@ -315,10 +213,10 @@ def _own_shift_steps(hessian: np.ndarray, gradient: np.ndarray, free: np.ndarray
     the shift is not free or the frame's block is singular."""
     count, size = free.shape
     out = np.full(count, np.nan)
-    for f in np.flatnonzero(free[:, _SHIFT]):
+    for f in np.flatnonzero(free[:, SHIFT]):
         idx = f * size + np.flatnonzero(free[f])
         try:
-            out[f] = np.linalg.solve(hessian[np.ix_(idx, idx)], -gradient[idx])[int(free[f, :_SHIFT].sum())]
+            out[f] = np.linalg.solve(hessian[np.ix_(idx, idx)], -gradient[idx])[int(free[f, :SHIFT].sum())]
         except np.linalg.LinAlgError:
             pass
     return out
@@ -339,38 +237,38 @@ class _Priors:
         for f in range(count):
             base = f * size
             if has_planar[f]:
-                self.mean[base + _SHIFT] = planar[f]
-                self.hessian[base + _SHIFT, base + _SHIFT] = 1.0 / (cfg.shift_sigma_rel * median[f]) ** 2
-            self.hessian[base + _HEAD : base + size, base + _HEAD : base + size] = warp
+                self.mean[base + SHIFT] = planar[f]
+                self.hessian[base + SHIFT, base + SHIFT] = 1.0 / (cfg.shift_sigma_rel * median[f]) ** 2
+            self.hessian[base + HEAD : base + size, base + HEAD : base + size] = warp
         frames = np.flatnonzero(linked)
         for a, b in zip(frames[:-1], frames[1:]):  # centre random walk between consecutive linked frames
             per_axis = cfg.centre_drift_m_per_s * max(abs(times_s[b] - times_s[a]), 1e-3) / np.sqrt(3.0)
             for axis in range(3):
-                ia, ib = a * size + _CENTRE.start + axis, b * size + _CENTRE.start + axis
+                ia, ib = a * size + CENTRE.start + axis, b * size + CENTRE.start + axis
                 w = 1.0 / per_axis**2
                 self.hessian[ia, ia] += w
                 self.hessian[ib, ib] += w
                 self.hessian[ia, ib] -= w
                 self.hessian[ib, ia] -= w
         gauge = np.zeros((count, size))  # the mean log scale with warp over the linked frames
-        gauge[linked, _LOG_SCALE] = 1.0 / linked.sum()
-        gauge[linked, _HEAD:] = 1.0 / (linked.sum() * grid.size)
+        gauge[linked, LOG_SCALE] = 1.0 / linked.sum()
+        gauge[linked, HEAD:] = 1.0 / (linked.sum() * grid.size)
         # ... and of the shifted median prior, so that the gauge holds the frames' median depth
-        gauge[linked, _SHIFT] = 1.0 / (linked.sum() * (np.nan_to_num(median, nan=1.0) + start[:, _SHIFT]))[linked]
+        gauge[linked, SHIFT] = 1.0 / (linked.sum() * (np.nan_to_num(median, nan=1.0) + start[:, SHIFT]))[linked]
         self.gauge = gauge.ravel()  # kept apart from the Hessian: a rank-one term over every frame
         self.gauge_weight = 1.0 / cfg.gauge_sigma**2 if hold_mean_depth else 0.0
         # The log scales carry no prior but the gauge, whose mean is the start's mean log scale:
         # their means are the start's own, the warps' 0.
-        self.mean[_LOG_SCALE::size] = np.where(linked, start[:, _LOG_SCALE], 0.0)
+        self.mean[LOG_SCALE::size] = np.where(linked, start[:, LOG_SCALE], 0.0)
 
     def shift_weights(self) -> np.ndarray:
         """[F] each frame's shift prior weight (1 / std^2; 0: its shift is free)."""
-        columns = np.arange(self.count) * self.size + _SHIFT
+        columns = np.arange(self.count) * self.size + SHIFT
         return self.hessian[columns, columns].copy()
 
     def release_shifts(self, frames: np.ndarray) -> None:
         """Drops the shift priors of ``frames`` [F] (bool)."""
-        columns = np.flatnonzero(frames) * self.size + _SHIFT
+        columns = np.flatnonzero(frames) * self.size + SHIFT
         self.hessian[columns, columns] = 0.0
 
     def cost(self, x: np.ndarray) -> float:
@@ -424,15 +322,3 @@ def _levenberg_marquardt(x: np.ndarray, terms: list, prior: _Priors, free: np.nd
         if np.abs(step).max() < 1e-7:
             break
     return x
-
-
-@numba.njit(cache=True)
-def _accumulate(cols, vals, weight, r, hessian, gradient):
-    """Adds every sample's sparse Jacobian row (columns and values [N, K]) to the Gauss-Newton
-    ``hessian`` and ``gradient``, weighted by ``weight`` [N]."""
-    for n in range(r.size):
-        for a in range(cols.shape[1]):
-            wa = weight[n] * vals[n, a]
-            gradient[cols[n, a]] += wa * r[n]
-            for b in range(cols.shape[1]):
-                hessian[cols[n, a], cols[n, b]] += wa * vals[n, b]
