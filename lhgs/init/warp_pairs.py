@@ -104,7 +104,7 @@ def _sample(n, x, fi, fj, q, d_i, d_j, tz, axis, prior_jac, start, index_i, bil_
     for k in range(4):
         log_warp_i += bil_i[n, k] * x[a, HEAD + index_i[n, k]]
         log_warp_j += bil_j[n, k] * x[b, HEAD + index_j[n, k]]
-    carried = q[n] * np.exp(x[a, LOG_SCALE]) * np.exp(log_warp_i) * (d_i[n] + x[a, SHIFT])
+    carried = q[n] * np.exp(x[a, LOG_SCALE] + log_warp_i) * (d_i[n] + x[a, SHIFT])
     along, landing = 0.0, 0.0
     for c in range(3):
         moved = x[a, CENTRE_START + c] - x[b, CENTRE_START + c]
@@ -112,8 +112,8 @@ def _sample(n, x, fi, fj, q, d_i, d_j, tz, axis, prior_jac, start, index_i, bil_
         landing += prior_jac[n, c] * (moved - (start[a, c] - start[b, c]))
     total = carried + tz[n] + along
     prior_j = d_j[n] + landing + x[b, SHIFT]
-    own = np.exp(x[b, LOG_SCALE]) * np.exp(log_warp_j) * prior_j
-    r = np.log(total) - np.log(own) if total > 0 and own > 0 else np.nan
+    own = np.exp(x[b, LOG_SCALE] + log_warp_j) * prior_j
+    r = np.log(total / own) if total > 0 and own > 0 else np.nan
     return r, carried, total, prior_j
 
 
