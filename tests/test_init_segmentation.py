@@ -8,7 +8,7 @@ import numpy as np
 from lhgs.data.capture import Intrinsics
 from lhgs.geometry.convention import GL_TO_CV, backproject_zdepth
 from lhgs.init.mean_shift import assign_to_modes, bin_seeds, mean_shift_modes, squared_distances, squared_norms
-from lhgs.init.plane_segmentation import SegmentationConfig, plane_features, segment_planes
+from lhgs.init.plane_segmentation import SegmentationConfig, plane_features, segment_pixels, segment_planes
 from tests.analytic_room import lighthouse_c2w, trace_box
 
 
@@ -96,3 +96,14 @@ def test_assignment_matches_numpy_argmin_with_ties_and_nan():
     labels = assign_to_modes(features, modes, 1.5)
     np.testing.assert_array_equal(labels, expected)
     assert (labels == 3).sum() == 0 and (labels == -1).any() and (labels >= 0).any()
+
+
+def test_segment_pixels_are_the_per_label_index_sets():
+    rng = np.random.default_rng(2)
+    labels = rng.integers(-1, 6, 5000)
+    labels[labels == 3] = 4  # a label without pixels is left out
+    got = segment_pixels(labels)
+    assert [label for label, _ in got] == [0, 1, 2, 4, 5]
+    for label, pixels in got:
+        np.testing.assert_array_equal(pixels, np.flatnonzero(labels == label))
+    assert segment_pixels(np.full(10, -1)) == []

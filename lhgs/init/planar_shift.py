@@ -13,9 +13,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from lhgs.init.huber import huber_weights
+from lhgs.init.pairwise_sum import pairwise_sum
 
 
 @dataclass(frozen=True)
@@ -73,13 +75,9 @@ def fit_planar_shift(prior: np.ndarray, labels: np.ndarray, rays: np.ndarray, no
         return ShiftFit(0.0, False, 0)
     g, seg, d, weights = g[keep], seg[keep], prior[pix[keep]], weights[keep]
     y = g * d
-    shift = 0.0
+    shift, rel = 0.0, np.empty(g.size)
     for _ in range(cfg.iterations):
-        gx, gy = _demean(g, seg, weights, count), _demean(y, seg, weights, count)
-        shift = -float((weights * gx * gy).sum() / max((weights * gx * gx).sum(), 1e-30))
-        residual = gy + shift * gx  # n . X - c_s per pixel, prior units
-        offset = np.abs(_group_mean(y + shift * g, seg, weights, count))[seg]
-        rel = np.abs(residual) / np.maximum(offset, 1e-12)
+        shift = _irls_step(g, y, seg, weights, count, rel)
         weights = huber_weights(rel, cfg.huber_rel)
     total = float(np.sqrt((_demean(g, seg, np.ones_like(g), count) ** 2).mean()) / np.abs(g).mean())
     consistent = float((d + shift <= 0).mean()) <= cfg.max_nonpositive_share
@@ -100,3 +98,34 @@ def _relative_spread(x: np.ndarray, seg: np.ndarray, w: np.ndarray, count: int) 
     mean = _group_mean(x, seg, w, count)
     var = _group_mean(x * x, seg, w, count) - mean * mean
     return np.sqrt(np.maximum(var, 0.0)) / np.maximum(np.abs(mean), 1e-12)
+
+
+# One IRLS step compiled as numpy computed it (bincount's in-order group sums, np.sum's pairwise
+# tree, the same elementwise operations): its bits, without the step's dozen [N] temporaries.
+@numba.njit(cache=True)
+def _irls_step(g, y, seg, w, count, rel):
+    """The shift of one weighted fit of y = g D [N] on g [N] within segments ``seg`` [N] (weights
+    w [N]); writes the pixels' plane residuals relative to their segment's offset to ``rel`` [N]."""
+    w_sum, wg_sum, wy_sum = np.zeros(count), np.zeros(count), np.zeros(count)
+    for i in range(g.size):
+        w_sum[seg[i]] += w[i]
+        wg_sum[seg[i]] += w[i] * g[i]
+        wy_sum[seg[i]] += w[i] * y[i]
+    for s in range(count):
+        w_sum[s] = 1e-30 if w_sum[s] < 1e-30 else w_sum[s]
+    gx, gy = np.empty(g.size), np.empty(g.size)
+    cross, square = np.empty(g.size), np.empty(g.size)
+    for i in range(g.size):
+        gx[i] = g[i] - wg_sum[seg[i]] / w_sum[seg[i]]
+        gy[i] = y[i] - wy_sum[seg[i]] / w_sum[seg[i]]
+        cross[i] = w[i] * gx[i] * gy[i]
+        square[i] = w[i] * gx[i] * gx[i]
+    denominator = pairwise_sum(square)
+    shift = -(pairwise_sum(cross) / (1e-30 if 1e-30 > denominator else denominator))
+    offset_sum = np.zeros(count)
+    for i in range(g.size):
+        offset_sum[seg[i]] += w[i] * (y[i] + shift * g[i])
+    for i in range(g.size):
+        offset = abs(offset_sum[seg[i]] / w_sum[seg[i]])
+        rel[i] = abs(gy[i] + shift * gx[i]) / (1e-12 if offset < 1e-12 else offset)  # n . X - c_s per pixel
+    return shift

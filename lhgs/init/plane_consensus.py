@@ -24,8 +24,10 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 from lhgs.init.depth_alignment import AlignmentConfig, fit_l1, fit_l1_shift, is_singular
+from lhgs.init.median import median
 from lhgs.init.plane_fit import Plane, fit_plane_huber, lift_onto_plane
 from lhgs.init.plane_lifting import PlaneConfig, accepted_plane
+from lhgs.init.plane_segmentation import segment_pixels
 
 
 @dataclass(frozen=True)
@@ -140,8 +142,8 @@ def _observe(k: int, frame: SegmentedFrame, scale: float, shift: float, cfg: Con
     rot, trans = frame.viewmat[:3, :3], frame.viewmat[:3, 3]
     plane_cfg = replace(plane_cfg, max_rms_fraction=cfg.max_rms_fraction)
     out = []
-    for label in np.unique(frame.labels[frame.labels >= 0]):
-        pixels = np.flatnonzero((frame.labels == label) & (frame.prior > 0))[:: cfg.pixel_step]
+    for label, pixels in segment_pixels(np.where(frame.prior > 0, frame.labels, -1)):
+        pixels = pixels[:: cfg.pixel_step]
         depth = scale * frame.prior[pixels] + shift
         found = accepted_plane(frame.rays[pixels], frame.normals[pixels], depth, plane_cfg)
         if found is None:
@@ -149,7 +151,7 @@ def _observe(k: int, frame: SegmentedFrame, scale: float, shift: float, cfg: Con
         plane, on = found
         cam = frame.rays[pixels[on]] * depth[on, None]
         world = (cam - trans) @ rot  # rot^T applied to rows
-        out.append(_Observation(k, int(label), rot.T @ plane.normal, world.mean(0), float(np.median(depth[on])), world))
+        out.append(_Observation(k, label, rot.T @ plane.normal, world.mean(0), median(depth[on]), world))
     return out
 
 

@@ -8,11 +8,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from lhgs.init.depth_alignment import AlignmentConfig, fit_l1, fit_l1_shift, is_singular
+from lhgs.init.median import median
 from lhgs.init.plane_fit import Plane, fit_plane, lift_onto_plane
-from lhgs.init.plane_segmentation import SegmentationConfig, segment_planes
+from lhgs.init.plane_segmentation import SegmentationConfig, segment_pixels, segment_planes
 
 
 @dataclass(frozen=True)
@@ -118,12 +120,7 @@ def lift_frame(inp: FrameInputs, seg_cfg: SegmentationConfig, plane_cfg: PlaneCo
     else:
         labels = np.where(inp.valid, inp.labels, -1)
     match_label = labels[inp.matches.pixel]
-    order = np.argsort(labels, kind="stable")
-    bounds = np.searchsorted(labels[order], np.arange(labels.max() + 2))
-    for label in range(int(labels.max()) + 1):
-        pixels = order[bounds[label] : bounds[label + 1]]
-        if pixels.size == 0:
-            continue
+    for label, pixels in segment_pixels(labels):
         plane = inp.consensus.get(label) if inp.consensus else None
         if plane is None:
             scale, shift = _plane_alignment(inp, pixels, match_label == label, plane_cfg, align_cfg) if inp.refine else (inp.scale, inp.shift)
@@ -172,9 +169,9 @@ def _distinct_pixels(pixels: np.ndarray, size: int) -> int:
 
 def _moves_little(inp: FrameInputs, pixels: np.ndarray, fit: tuple[float, float], max_rel: float) -> bool:
     """Whether ``fit`` keeps the plane's median depth within ``max_rel`` of the frame's alignment."""
-    median = float(np.median(inp.prior[pixels]))
-    frame_depth = inp.scale * median + inp.shift
-    return abs(fit[0] * median + fit[1] - frame_depth) <= max_rel * abs(frame_depth)
+    middle = median(inp.prior[pixels])
+    frame_depth = inp.scale * middle + inp.shift
+    return abs(fit[0] * middle + fit[1] - frame_depth) <= max_rel * abs(frame_depth)
 
 
 def accepted_plane(rays: np.ndarray, normals: np.ndarray, depth: np.ndarray, cfg: PlaneConfig) -> tuple[Plane, np.ndarray] | None:
@@ -194,8 +191,7 @@ def accepted_plane(rays: np.ndarray, normals: np.ndarray, depth: np.ndarray, cfg
         return None
     plane = fit_plane(points[on])
     for _ in range(cfg.trim_iterations):
-        distance = np.where(on, _relative_distances(points, depth, plane), np.inf)
-        plane = fit_plane(points[distance <= np.median(distance[on])])
+        plane = fit_plane(points[_nearest_half(_relative_distances(points, depth, plane), on)])
     on = _inliers(points, normals, depth, plane, cfg)
     if on.sum() < 3:
         return None
@@ -203,10 +199,10 @@ def accepted_plane(rays: np.ndarray, normals: np.ndarray, depth: np.ndarray, cfg
     on = _inliers(points, normals, depth, plane, cfg)
     if on.sum() < max(3, cfg.min_inlier_share * len(depth)):
         return None
-    if plane.rms_m > cfg.max_rms_fraction * float(np.median(depth[on])):
+    if plane.rms_m > cfg.max_rms_fraction * median(depth[on]):
         return None
     cos = np.clip(normals[on] @ plane.normal, -1.0, 1.0)
-    if np.degrees(np.median(np.arccos(cos))) > cfg.max_normal_angle_deg:
+    if np.degrees(median(np.arccos(cos))) > cfg.max_normal_angle_deg:
         return None
     return plane, on
 
@@ -227,3 +223,11 @@ def _inliers(points: np.ndarray, normals: np.ndarray, depth: np.ndarray, plane: 
 def _relative_distances(points: np.ndarray, depth: np.ndarray, plane: Plane) -> np.ndarray:
     """[N] distance of camera points [N, 3] to ``plane``, as a share of their z-depths [N]."""
     return np.abs(points @ plane.normal - plane.offset) / np.maximum(depth, 1e-12)
+
+
+@numba.njit(cache=True)
+def _nearest_half(distance, on):
+    """[N] bool: the pixels ``on`` [N] whose ``distance`` [N] is at most the median of those on
+    (a least-trimmed-squares step), as ``np.where(on, distance, inf) <= np.median(distance[on])``."""
+    middle = median(distance[on])
+    return np.where(on, distance, np.inf) <= middle

@@ -54,7 +54,7 @@ from lhgs.init.plane_lifting import (
     accepted_plane,
     lift_frame,
 )
-from lhgs.init.plane_segmentation import SegmentationConfig, segment_planes
+from lhgs.init.plane_segmentation import SegmentationConfig, segment_pixels, segment_planes
 from lhgs.init.prior_normals import facing_unit_normals
 from lhgs.init.scaffold_points import ScaffoldPoints
 from lhgs.init.voxel import downsample_to_count
@@ -224,8 +224,8 @@ class PlaneScaffold:
         """Frame k's pixels on the planes of its segments at its alignment (every ``warp.plane_pixel_step``-th)."""
         out = []
         depth = scale * frame.prior + shift
-        for label in np.unique(frame.labels[frame.labels >= 0]):
-            pixels = np.flatnonzero((frame.labels == label) & frame.positive)[:: self.warp.plane_pixel_step]
+        for _, pixels in segment_pixels(np.where(frame.positive, frame.labels, -1)):
+            pixels = pixels[:: self.warp.plane_pixel_step]
             found = accepted_plane(frame.rays[pixels], frame.normals[pixels], depth[pixels], self.planes)
             if found is not None and found[1].sum() >= 10:
                 pixels = pixels[found[1]]

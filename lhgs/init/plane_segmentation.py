@@ -115,3 +115,14 @@ def _drop_tiny(assigned: np.ndarray, n_modes: int, min_pixels: int) -> tuple[np.
     remap[:n_modes][big] = np.arange(int(big.sum()))
     tiny = int(((counts > 0) & ~big).sum())
     return remap[assigned], tiny
+
+
+def segment_pixels(labels: np.ndarray) -> list[tuple[int, np.ndarray]]:
+    """(label, flat pixel indices [n] in ascending order) of every label >= 0 among ``labels`` [P],
+    in label order: one stable sort instead of a full-frame comparison per segment."""
+    pixels = np.flatnonzero(labels >= 0)
+    order = pixels[np.argsort(labels[pixels], kind="stable")]
+    ordered = labels[order]
+    starts = np.flatnonzero(np.diff(ordered, prepend=-1))
+    ends = np.append(starts[1:], order.size)
+    return [(int(ordered[a]), order[a:b]) for a, b in zip(starts, ends)]
