@@ -20,6 +20,7 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from lhgs.config import require_non_negative, require_positive
 from lhgs.data.capture import TRANSFORMS, Capture, Intrinsics
@@ -111,6 +112,13 @@ class PlaneScaffold:
         require_positive(self, "max_overlap_disagreement")
 
     def run(self, capture: Capture) -> InitResult:
+        # One BLAS thread: the scaffold's matrices are small (3 x 3 to a few hundred square), and
+        # on two cores a second BLAS thread spinning after each call slows the compiled
+        # parallel kernels in between (a living room run 2.3 s against 1.7 s, the same output).
+        with threadpool_limits(limits=1, user_api="blas"):
+            return self._run(capture)
+
+    def _run(self, capture: Capture) -> InitResult:
         start = time.perf_counter()
         indices = capture.train_indices
         if not indices:
