@@ -199,11 +199,13 @@ def _release_contradicted_shifts(x: np.ndarray, data: PairTerm, prior: _Priors, 
     out = x.copy()
     for f in np.flatnonzero(released):
         # The frame's median depth kept: the scale follows the shift (the pairs pin that depth;
-        # a whole step of scale and shift runs far along the valley where the two trade).
+        # a whole step of scale and shift runs far along the valley where the two trade). A
+        # frame whose scale is held (frame 0) was tested with it held, and moves its shift only.
         before, after = median[f] + x[f, SHIFT], median[f] + x[f, SHIFT] + wanted[f]
         if after > 0:
             out[f, SHIFT] += wanted[f]
-            out[f, LOG_SCALE] += np.log(before / after)
+            if free[f, LOG_SCALE]:
+                out[f, LOG_SCALE] += np.log(before / after)
     return out
 
 
