@@ -63,8 +63,8 @@ def test_per_frame_warps_are_removed(tmp_path, fix_reference):
 
 def test_drifting_centres_are_partly_recovered(tmp_path):
     # Exact priors, device centres off the true ones by a random walk of 1 cm per frame (RMS,
-    # 2.5 cm over the sweep). Measured at this seed: the corrections remove a third of the
-    # centre error and the median depth error drops from 0.32 % to 0.13 %.
+    # 2.5 cm over the sweep). Measured at this seed: the corrections remove a quarter of the
+    # centre error and the median depth error drops from 0.31 % to 0.16 %.
     rng = np.random.default_rng(3)
     offsets = np.concatenate([np.zeros((1, 3)), np.cumsum(0.0058 * rng.standard_normal((23, 3)), axis=0)])
     capture = write_room(tmp_path, device_offsets_m=offsets)

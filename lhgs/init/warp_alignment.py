@@ -93,10 +93,13 @@ class WarpAlignmentConfig:
     shift_release_rel: float = 0.08
     # Prior std of the mean log scale of all frames about the start's (0.1 %).
     gauge_sigma: float = 0.001
-    # RMS drift of the device camera centre per second (metres): ARKit's relative-pose drift
-    # of about 2 cm/s (PAPER_FACTS, the generator's default); the prior of the centre corrections
-    # between consecutive training frames.
-    centre_drift_m_per_s: float = 0.02
+    # RMS drift of the device camera centre per second (metres), the prior of the centre
+    # corrections between consecutive training frames. ARKit drifts about 2 cm/s (PAPER_FACTS,
+    # the generator's default), but along a frame's axis a correction also takes up its shift's
+    # error (the two add the same constant to its pairs' depths), so the prior is set below the
+    # device's rate: 1.25 cm/s, the middle of the best range measured (1-1.5 cm/s; 2 cm/s cost
+    # primary bedroom 3 points at 5 cm, below 1 cm/s it fell by 10; docs/benchmarks.md).
+    centre_drift_m_per_s: float = 0.0125
     # Seconds between consecutive frames when the capture has no timestamps (a 24 s sweep of 48).
     frame_interval_s: float = 0.5
     # False keeps the device centres (the corrections fixed at zero).
