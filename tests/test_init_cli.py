@@ -12,7 +12,7 @@ from lhgs.init.ply import read_ply, write_ply
 from tests.analytic_room import box_distance, write_room
 
 
-def test_init_writes_ply_and_report(tmp_path):
+def test_init_writes_ply_and_report(tmp_path, capsys):
     write_room(tmp_path / "room", n_frames=8, width=48, height=36)
     ply, report = tmp_path / "out" / "points.ply", tmp_path / "out" / "init.json"
     args = ["init", str(tmp_path / "room"), "--init", "plane_scaffold", "--out", str(ply), "--report", str(report), "--cache-dir", str(tmp_path / "cache")]
@@ -22,6 +22,8 @@ def test_init_writes_ply_and_report(tmp_path):
     assert len(cloud) == data["stats"]["points"] > 0
     assert np.percentile(box_distance(cloud.means.astype(np.float64)), 99) < 1e-3
     assert data["quality"]["completeness_5cm"] > 0.95 and data["cache_hit"] is False
+    summary = capsys.readouterr().out  # the gauge-fixed figures beside the raw ones
+    assert f"completeness_gauge_5cm {data['quality']['completeness_gauge_5cm']:.4g}" in summary
     assert main(args) == 0 and json.loads(report.read_text())["cache_hit"] is True
 
 

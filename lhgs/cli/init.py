@@ -56,5 +56,7 @@ def run(args: argparse.Namespace) -> int:
         Path(args.report).parent.mkdir(parents=True, exist_ok=True)
         Path(args.report).write_text(json.dumps(report, indent=1, default=float))
     summary = report.get("quality", {})
-    print(f"{args.init}: {len(result.points)} points" + (" (cached)" if hit else "") + "".join(f", {k} {v:.4g}" for k, v in summary.items() if k in ("accuracy_median_m", "completeness_5cm") and v is not None))
+    # The gauge-fixed figures too where the init has them: a relative prior's scaffold is scored up to scale.
+    shown = ("accuracy_median_m", "completeness_5cm", "accuracy_gauge_median_m", "completeness_gauge_5cm")
+    print(f"{args.init}: {len(result.points)} points" + (" (cached)" if hit else "") + "".join(f", {k} {summary[k]:.4g}" for k in shown if summary.get(k) is not None))
     return 0
