@@ -30,6 +30,12 @@ def views():
     return out
 
 
+def log_ratios(rows, scale, shift):
+    """[N] the rows' log depth ratios from the scales and shifts [F] (depth = scale * prior + shift)."""
+    fi, fj = rows.frame_i, rows.frame_j
+    return np.log(rows.q * (scale[fi] * rows.prior_i + shift[fi]) + rows.tz) - np.log(scale[fj] * rows.prior_j + shift[fj])
+
+
 def _reference_rows(s: PairSamples, scale, shift, gate, min_fraction):
     """The numpy arithmetic ``rows`` computed before it was compiled: (kept [P], ok [N], d_j [N])."""
     fi, fj = s.frame_i, s.frame_j
@@ -89,5 +95,4 @@ def test_ratios_are_the_log_ratios_of_the_rows_in_place(views, gate):
     np.testing.assert_array_equal(ratios.kept, rows.kept)
     kept_samples = np.flatnonzero(np.isfinite(ratios.log_ratio))
     np.testing.assert_array_equal(samples.pair[kept_samples], rows.pair)  # the same samples, in order
-    x = np.stack([np.log(scale), shift / scale], axis=1).ravel()
-    np.testing.assert_allclose(ratios.log_ratio[kept_samples], rows.log_ratios(x), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(ratios.log_ratio[kept_samples], log_ratios(rows, scale, shift), rtol=0, atol=1e-12)

@@ -81,25 +81,25 @@ def estimate_metric_scale(views: list[FrameView], align_cfg: GlobalAlignmentConf
     if not pairs.any():
         return MetricScale(1.0, align_frames(views, align_cfg), float("nan"), 0)
     at_frame0 = _inconsistency(samples, pairs, start, search_cfg, cfg)
-    cache: dict[float, float] = {}  # log scale -> inconsistency
-    solutions: dict[float, GlobalAlignment] = {}  # log scale -> alignment
+    solved: dict[float, tuple[GlobalAlignment, float]] = {}  # log scale -> (alignment, inconsistency)
 
     def profile(log_s: float) -> float:
-        if log_s not in cache:
-            solutions[log_s] = align_frames(views, search_cfg, float(np.exp(log_s)), samples)
-            cache[log_s] = _inconsistency(samples, pairs, solutions[log_s], search_cfg, cfg)
-        return cache[log_s]
+        if log_s not in solved:
+            alignment = align_frames(views, search_cfg, float(np.exp(log_s)), samples)
+            solved[log_s] = alignment, _inconsistency(samples, pairs, alignment, search_cfg, cfg)
+        return solved[log_s][1]
 
     grid = np.linspace(np.log(cfg.min_scale), np.log(cfg.max_scale), cfg.grid_points)
     best = int(np.argmin([profile(v) for v in grid]))
     low, high = grid[max(best - 1, 0)], grid[min(best + 1, grid.size - 1)]
     log_s = _golden_section(profile, low, high, cfg.refine_steps)
     log_s = min([log_s, grid[best]], key=profile)  # the refinement never ends worse than the grid
-    if at_frame0 - cache[log_s] < cfg.min_gain:
+    found, value = solved[log_s]
+    if at_frame0 - value < cfg.min_gain:
         return MetricScale(1.0, start if search_cfg == align_cfg else align_frames(views, align_cfg), at_frame0, int(pairs.sum()))  # unobservable: frame 0's scale stands
     # On the alignment's own samples the search's solution at the found scale is the alignment.
-    alignment = solutions[log_s] if search_cfg == align_cfg else align_frames(views, align_cfg, float(np.exp(log_s)))
-    return MetricScale(float(np.exp(log_s)), alignment, cache[log_s], int(pairs.sum()))
+    alignment = found if search_cfg == align_cfg else align_frames(views, align_cfg, float(np.exp(log_s)))
+    return MetricScale(float(np.exp(log_s)), alignment, value, int(pairs.sum()))
 
 
 def _inconsistency(samples: PairSamples, pairs: np.ndarray, solved: GlobalAlignment, align_cfg: GlobalAlignmentConfig, cfg: MetricScaleConfig) -> float:

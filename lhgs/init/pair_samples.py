@@ -41,15 +41,6 @@ class PairRows:
     xy_j: np.ndarray | None = None  # [N, 2] where it lands in frame j, normalised camera coordinates
     grad_j: np.ndarray | None = None  # [N, 2] d prior_j / d (u, v) there (prior units per pixel)
 
-    def log_ratios(self, x: np.ndarray) -> np.ndarray:
-        """Log depth ratios [N] at x = (log alpha_t, b_t) interleaved [2F]."""
-        # One exp per frame, then gathered: elementwise, so the same values as per sample.
-        alpha, b = np.exp(x[0::2]), x[1::2]  # [F]
-        fi, fj = self.frame_i, self.frame_j
-        alpha_i, b_i, alpha_j, b_j = alpha[fi], b[fi], alpha[fj], b[fj]
-        with np.errstate(invalid="ignore", divide="ignore"):
-            return np.log(self.q * alpha_i * (self.prior_i + b_i) + self.tz) - np.log(alpha_j * (self.prior_j + b_j))
-
 
 @dataclass
 class PairRatios:
