@@ -179,7 +179,7 @@ def refine_with_warps(views: list[FrameView], solved: GlobalAlignment, align_cfg
         data = PairTerm(rows, linked, grids, geometry, x, cfg.samples_per_pair, cfg.residual_sigma)
         x = _levenberg_marquardt(x, [data, prior, *planarity], prior, free, cfg.steps)
         if r == 0 and cfg.rounds > 1:
-            x = _release_contradicted_shifts(x, data, prior, free.reshape(x.shape) & linked[:, None], samples.prior_median, cfg.shift_release_rel)
+            x = _release_contradicted_shifts(x, data, prior, free.reshape(x.shape), samples.prior_median, cfg.shift_release_rel)
     scale = np.where(linked, np.exp(x[:, LOG_SCALE]), np.nan)
     return WarpedAlignment(scale, np.where(linked, x[:, SHIFT], np.nan), x[:, HEAD:].copy(), x[:, CENTRE].copy(), grids)
 
@@ -214,8 +214,8 @@ def _release_contradicted_shifts(x: np.ndarray, data: PairTerm, prior: _Priors, 
 
 def _own_shift_steps(hessian: np.ndarray, gradient: np.ndarray, free: np.ndarray) -> np.ndarray:
     """[F] each frame's shift in the Gauss-Newton step of its own free unknowns (``free`` [F, U])
-    with every other frame held (the gauge, a hold on all frames at once, left out); NaN where
-    the shift is not free or the frame's block is singular."""
+    with every other frame held (the gauge's curvature, a hold on all frames at once, left out);
+    NaN where the shift is not free or the frame's block is singular."""
     count, size = free.shape
     out = np.full(count, np.nan)
     for f in np.flatnonzero(free[:, SHIFT]):
