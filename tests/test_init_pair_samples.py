@@ -62,17 +62,17 @@ def test_crease_gate_keeps_only_samples_off_edges_and_corners(tmp_path):
     from lhgs.init.global_alignment import FrameView, candidate_pairs
     from lhgs.init.pair_samples import PairSamples
     from tests.analytic_room import write_room
-    from tests.test_init_pair_rows import log_ratios
 
     capture = write_room(tmp_path)  # exact priors and poses: every residual is interpolation error
     views = [FrameView(capture.prior_depth(i).astype(np.float64), f.intrinsics.K(), f.viewmat, 0.0) for i, f in enumerate(capture.frames)]
     samples = PairSamples(views, candidate_pairs(views, 0.8), 4)
     ones, zeros = np.ones(len(views)), np.zeros(len(views))  # the priors as they are
-    every = samples.rows(ones, zeros, 0.05, 0.05)
-    local = samples.rows(ones, zeros, 0.05, 0.05, crease_rel=0.01)
-    r_every, r_local = np.abs(log_ratios(every, ones, zeros)), np.abs(log_ratios(local, ones, zeros))
+    every = samples.rows(ones, zeros, 0.05, 0.05, samples.trans, np.inf)  # no crease test
+    local = samples.rows(ones, zeros, 0.05, 0.05, samples.trans, 0.01)
+    log_ratio = lambda r: np.log((r.q * r.prior_i + r.tz) / r.prior_j)  # noqa: E731  (scale 1, shift 0)
+    r_every, r_local = np.abs(log_ratio(every)), np.abs(log_ratio(local))
     # Interpolating across a corner of the box mixes two walls: up to a per cent off. Gated, what
     # is left is a crease's just under the 1 % second-difference tolerance (measured 5e-4).
     assert r_every.max() > 5e-3 and r_local.max() < 1e-3
-    assert local.pair.size > 0.8 * every.pair.size and every.xy_i is None
+    assert local.pair.size > 0.8 * every.pair.size
     assert local.xy_i.shape == local.xy_j.shape == local.grad_j.shape == (local.pair.size, 2)

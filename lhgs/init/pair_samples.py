@@ -36,10 +36,9 @@ class PairRows:
     prior_i: np.ndarray  # [N] frame i's prior at its sampled pixel
     prior_j: np.ndarray  # [N] frame j's prior where it lands
     tz: np.ndarray  # [N] z component of the pair's relative translation, metres
-    # With ``crease_rel`` only (PairSamples.rows), None otherwise:
-    xy_i: np.ndarray | None = None  # [N, 2] the sample's position in frame i, normalised camera coordinates
-    xy_j: np.ndarray | None = None  # [N, 2] where it lands in frame j, normalised camera coordinates
-    grad_j: np.ndarray | None = None  # [N, 2] d prior_j / d (u, v) there (prior units per pixel)
+    xy_i: np.ndarray  # [N, 2] the sample's position in frame i, normalised camera coordinates
+    xy_j: np.ndarray  # [N, 2] where it lands in frame j, normalised camera coordinates
+    grad_j: np.ndarray  # [N, 2] d prior_j / d (u, v) there (prior units per pixel)
 
 
 @dataclass
@@ -96,7 +95,7 @@ class PairSamples:
         self.trans = np.array(trans).reshape(-1, 3)  # [P, 3] metres
         self.intrinsics = np.array(intrinsics).reshape(-1, 4)  # [P, 4] fx, fy, cx, cy of frame j (pixels)
         self.frame_i, self.frame_j = self.i[self.pair], self.j[self.pair]  # [N] frames of each sample
-        self.q, self.tz = self.rotated[:, 2].copy(), self.trans[self.pair, 2]  # [N] contiguous for the per-pass gathers
+        self.q = self.rotated[:, 2].copy()  # [N] contiguous for the per-pass gathers
         self.start = np.concatenate([[0], np.cumsum(np.bincount(self.pair, minlength=len(pairs)))]).astype(np.int64)  # [P + 1]
         # Inverse depth is affine in pixel coordinates on a plane: interpolating it is exact there,
         # whereas interpolated depth is biased the same way in every pair (depth is convex).
@@ -108,26 +107,19 @@ class PairSamples:
             self.valid[f, :h, :w] = v.prior > 0
             self.inverse[f, :h, :w][self.valid[f, :h, :w]] = 1.0 / v.prior[v.prior > 0]
 
-    def rows(self, scale: np.ndarray, shift: np.ndarray, gate: float, min_fraction: float, trans: np.ndarray | None = None, crease_rel: float | None = None) -> PairRows:
+    def rows(self, scale: np.ndarray, shift: np.ndarray, gate: float, min_fraction: float, trans: np.ndarray, crease_rel: float) -> PairRows:
         """The samples frame j sees consistently under the scales and shifts [F] (depth = scale *
-        prior + shift): relative depth difference at most ``gate``; a pair with fewer than
-        ``min_fraction`` of its sampled pixels (and 8) left is dropped whole. ``trans`` [P, 3]
-        (metres): the pairs' relative translations if not the device poses'. ``crease_rel``: also
-        the samples' positions and frame j's prior gradient where each lands, and only samples
-        landing where frame j's inverse prior is locally affine (second differences over one pixel at most this share
-        of it), off edges and creases."""
+        prior + shift) and the pairs' relative translations ``trans`` [P, 3] (metres): relative
+        depth difference at most ``gate``, landing where frame j's inverse prior is locally affine
+        (second differences over one pixel at most ``crease_rel`` of it: off edges and creases);
+        with their positions and frame j's prior gradient where each lands. A pair with fewer than
+        ``min_fraction`` of its sampled pixels (and 8) left is dropped whole."""
         pair = self.pair
-        trans = self.trans if trans is None else np.ascontiguousarray(trans, np.float64)
-        local = crease_rel is not None
-        ok, d_j = np.empty(pair.size, bool), np.empty(pair.size)
-        xy_j, grad_j = np.zeros((pair.size if local else 0, 2)), np.zeros((pair.size if local else 0, 2))  # written for local rows only
-        _consistent_kernel(np.asarray(scale, np.float64), np.asarray(shift, np.float64), float(gate), pair, self.i, self.j, self.prior_i, self.rotated, trans, self.intrinsics, self.inverse, self.valid, self.shapes, ok, d_j, xy_j, local, float(crease_rel or 0.0), grad_j)
+        trans = np.ascontiguousarray(trans, np.float64)
+        ok, d_j, xy_j, grad_j = np.empty(pair.size, bool), np.empty(pair.size), np.empty((pair.size, 2)), np.empty((pair.size, 2))
+        _consistent_kernel(np.asarray(scale, np.float64), np.asarray(shift, np.float64), float(gate), pair, self.i, self.j, self.prior_i, self.rotated, trans, self.intrinsics, self.inverse, self.valid, self.shapes, float(crease_rel), ok, d_j, xy_j, grad_j)
         kept, rows = _kept_rows(ok, pair, np.maximum(min_fraction * self.sampled, 8))
-        tz = self.tz[rows] if trans is self.trans else trans[pair[rows], 2]
-        rows_ij = PairRows(self.i, self.j, kept, pair[rows], self.frame_i[rows], self.frame_j[rows], self.q[rows], self.prior_i[rows], d_j[rows], tz)
-        if local:
-            rows_ij.xy_i, rows_ij.xy_j, rows_ij.grad_j = self.xy_i[rows], xy_j[rows], grad_j[rows]
-        return rows_ij
+        return PairRows(self.i, self.j, kept, pair[rows], self.frame_i[rows], self.frame_j[rows], self.q[rows], self.prior_i[rows], d_j[rows], trans[pair[rows], 2], self.xy_i[rows], xy_j[rows], grad_j[rows])
 
     def ratios(self, scale: np.ndarray, shift: np.ndarray, gate: float, min_fraction: float) -> PairRatios:
         """The log depth ratios of the samples ``rows`` keeps under the same arguments (NaN for
@@ -143,12 +135,12 @@ class PairSamples:
 # spent 34 ms a pass on its two dozen full-length temporaries (docs/benchmarks.md). The pass is
 # memory-bound: the per-pair constants are read through each sample's pair, not copied per sample.
 @numba.njit(cache=True, parallel=True)
-def _consistent_kernel(scale, shift, gate, pair, pair_i, pair_j, prior_i, rotated, trans, intrinsics, inverse, valid, shapes, ok, d_j, xy_j, local, crease_rel, grad_j):
+def _consistent_kernel(scale, shift, gate, pair, pair_i, pair_j, prior_i, rotated, trans, intrinsics, inverse, valid, shapes, crease_rel, ok, d_j, xy_j, grad_j):
     """Writes ``ok`` [N] (sample n lands inside frame j, on a valid prior, within the relative
-    depth ``gate``) and ``d_j`` [N] (frame j's prior there, 1 where it has none), and with
-    ``local`` ``xy_j`` [N, 2] (where it lands, normalised camera coordinates of frame j) and
-    ``grad_j`` [N, 2] (frame j's prior gradient there by central differences; not ok where a
-    neighbour has no prior or the landing sits on a crease, see PairSamples.rows) for scale, shift
+    depth ``gate``, its neighbours one pixel away inside the image and valid, off creases: see
+    PairSamples.rows), ``d_j`` [N] (frame j's prior there, 1 where it has none), ``xy_j`` [N, 2]
+    (where it lands, normalised camera coordinates of frame j) and ``grad_j`` [N, 2] (frame j's
+    prior gradient there by central differences), the last two for ok samples, for scale, shift
     [F]; pair, prior_i [N]; rotated [N, 3]; per pair pair_i, pair_j [P], trans [P, 3] (metres) and
     intrinsics [P, 4] (fx, fy, cx, cy of frame j, pixels); inverse, valid [F, H, W]; shapes [F, 2]."""
     for n in numba.prange(prior_i.size):
@@ -156,7 +148,7 @@ def _consistent_kernel(scale, shift, gate, pair, pair_i, pair_j, prior_i, rotate
         fj = pair_j[p]
         ok[n], x, y, z, u, v, inv, z_j = _land(n, scale, shift, gate, pair, pair_i, pair_j, prior_i, rotated, trans, intrinsics, inverse, valid, shapes)
         d_j[n] = 1.0 / inv if np.isfinite(inv) else 1.0
-        if local and ok[n]:
+        if ok[n]:
             # The differences need their neighbours inside the image (a clamped one sees no crease).
             inside = u >= 1.5 and u <= shapes[fj, 1] - 1.5 and v >= 1.5 and v <= shapes[fj, 0] - 1.5
             right, ok_r = bilinear_at(inverse, valid, shapes, fj, u + 1.0, v)
