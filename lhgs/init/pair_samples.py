@@ -118,7 +118,8 @@ class PairSamples:
         trans = np.ascontiguousarray(trans, np.float64)
         ok, d_j, xy_j, grad_j = np.empty(pair.size, bool), np.empty(pair.size), np.empty((pair.size, 2)), np.empty((pair.size, 2))
         _consistent_kernel(np.asarray(scale, np.float64), np.asarray(shift, np.float64), float(gate), pair, self.i, self.j, self.prior_i, self.rotated, trans, self.intrinsics, self.inverse, self.valid, self.shapes, float(crease_rel), ok, d_j, xy_j, grad_j)
-        kept, rows = _kept_rows(ok, pair, np.maximum(min_fraction * self.sampled, 8))
+        kept = _kept_pairs(ok, self.start, np.maximum(min_fraction * self.sampled, 8))
+        rows = np.flatnonzero(ok & kept[pair])  # the ok samples of kept pairs, in order
         return PairRows(self.i, self.j, kept, pair[rows], self.frame_i[rows], self.frame_j[rows], self.q[rows], self.prior_i[rows], d_j[rows], trans[pair[rows], 2], self.xy_i[rows], xy_j[rows], grad_j[rows])
 
     def ratios(self, scale: np.ndarray, shift: np.ndarray, gate: float, min_fraction: float) -> PairRatios:
@@ -197,15 +198,20 @@ def _ratio_kernel(scale, shift, gate, pair, pair_i, pair_j, prior_i, rotated, tr
 
 
 @numba.njit(cache=True)
-def _drop_thin_pairs(log_ratio, start, min_count):
-    """kept [P]: the pairs with at least ``min_count`` [P] consistent (non-NaN) samples; the
-    others' samples are set to NaN in ``log_ratio`` [N]."""
+def _kept_pairs(ok, start, min_count):
+    """kept [P]: the pairs (samples start[p]:start[p + 1]) with at least ``min_count`` [P] samples ``ok`` [N]."""
     kept = np.zeros(min_count.size, np.bool_)
     for p in range(min_count.size):
-        count = 0
-        for n in range(start[p], start[p + 1]):
-            count += not np.isnan(log_ratio[n])
-        kept[p] = count >= min_count[p]
+        kept[p] = ok[start[p] : start[p + 1]].sum() >= min_count[p]
+    return kept
+
+
+@numba.njit(cache=True)
+def _drop_thin_pairs(log_ratio, start, min_count):
+    """kept [P] (``_kept_pairs`` of the consistent, non-NaN samples); the samples of the pairs
+    not kept are set to NaN in ``log_ratio`` [N]."""
+    kept = _kept_pairs(~np.isnan(log_ratio), start, min_count)
+    for p in range(min_count.size):
         if not kept[p]:
             log_ratio[start[p] : start[p + 1]] = np.nan
     return kept
@@ -223,25 +229,6 @@ def _capped_means(log_ratio, start, kept, cap):
                     count += 1
             out[p] = total / count
     return out
-
-
-@numba.njit(cache=True)
-def _kept_rows(ok, pair, min_count):
-    """(kept [P]: the pairs with at least ``min_count`` [P] samples ``ok`` [N]; rows [M]: the
-    ok samples of kept pairs, in order), in two passes instead of numpy's bincount, mask and
-    nonzero over full-length temporaries."""
-    count = np.zeros(min_count.size, np.int64)
-    for n in range(ok.size):
-        if ok[n]:
-            count[pair[n]] += 1
-    kept = count >= min_count
-    rows = np.empty(ok.size, np.int64)
-    size = 0
-    for n in range(ok.size):
-        if ok[n] and kept[pair[n]]:
-            rows[size] = n
-            size += 1
-    return kept, rows[:size]
 
 
 @numba.njit(cache=True, parallel=True)

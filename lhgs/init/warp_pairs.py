@@ -18,7 +18,7 @@ import numba
 import numpy as np
 
 from lhgs.init.global_alignment import FrameView
-from lhgs.init.huber import huber_cost
+from lhgs.init.huber import huber_cost, huber_weights
 from lhgs.init.pair_samples import PairRows, PairSamples
 from lhgs.init.warp_field import WarpGrid
 from lhgs.init.warp_unknowns import CENTRE, CENTRE_START, HEAD, LOG_SCALE, SHIFT
@@ -92,7 +92,8 @@ class PairTerm:
 
     def add_to(self, hessian: np.ndarray, gradient: np.ndarray, x: np.ndarray) -> None:
         """Adds the Gauss-Newton Hessian [U, U] and gradient [U] of the robust cost at x [F, U] (IRLS weights)."""
-        _gauss_newton_kernel(np.ascontiguousarray(x), *self._arrays(), self.weight, self.huber, hessian, gradient)
+        robust = self.weight * huber_weights(np.abs(self.residuals(x)), self.huber)
+        _gauss_newton_kernel(np.ascontiguousarray(x), *self._arrays(), robust, hessian, gradient)
 
 
 @numba.njit(cache=True, inline="always")
@@ -126,9 +127,9 @@ def _residuals_kernel(x, fi, fj, q, d_i, d_j, tz, axis, prior_jac, start, index_
 
 
 @numba.njit(cache=True)
-def _gauss_newton_kernel(x, fi, fj, q, d_i, d_j, tz, axis, prior_jac, start, index_i, bil_i, index_j, bil_j, weight, huber, hessian, gradient):
-    """Adds every sample's Huber-weighted (IRLS) Gauss-Newton terms to ``hessian`` [U, U] and
-    ``gradient`` [U]: its 18 derivatives, by frame i's then frame j's unknowns (log scale,
+def _gauss_newton_kernel(x, fi, fj, q, d_i, d_j, tz, axis, prior_jac, start, index_i, bil_i, index_j, bil_j, weight, hessian, gradient):
+    """Adds every sample's Gauss-Newton terms, weighted by ``weight`` [N] (the IRLS weights), to
+    ``hessian`` [U, U] and ``gradient`` [U]: its 18 derivatives, by frame i's then frame j's unknowns (log scale,
     shift, centre, 4 warp nodes). A sample without a finite ratio adds nothing."""
     size = x.shape[1]
     cols = np.empty(18, np.int64)
@@ -150,9 +151,8 @@ def _gauss_newton_kernel(x, fi, fj, q, d_i, d_j, tz, axis, prior_jac, start, ind
         for k in range(4):
             cols[5 + k], vals[5 + k] = base_i + HEAD + index_i[n, k], share * bil_i[n, k]
             cols[14 + k], vals[14 + k] = base_j + HEAD + index_j[n, k], -bil_j[n, k]
-        w = weight[n] * min(1.0, huber / max(abs(r), 1e-12))  # huber.huber_weights
         for a in range(18):
-            wa = w * vals[a]
+            wa = weight[n] * vals[a]
             gradient[cols[a]] += wa * r
             for b in range(18):
                 hessian[cols[a], cols[b]] += wa * vals[b]
