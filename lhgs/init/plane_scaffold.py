@@ -219,14 +219,14 @@ class PlaneScaffold:
         times = [capture.frames[i].timestamp for i in capture.train_indices]
         segments = [seg for k, f in enumerate(frames) if solved.constrained[k] for seg in self._plane_samples(k, f, solved.scale[k], solved.shift[k])]
         warped = refine_with_warps([f.view for f in frames], solved, self.global_alignment, self.warp, None if None in times else np.array(times), segments, fix_reference=not self.metric_scale)
+        placed = np.isfinite(warped.scale)  # [F] the frames the warp alignment refined
         for k, frame in enumerate(frames):
-            if np.isfinite(warped.scale[k]):
+            if placed[k]:
                 frame.raw_prior = frame.prior
                 frame.prior = np.where(frame.positive, warped.corrected_prior(k, frame.prior, frame.rays[:, :2]), frame.prior)
                 frame.positive = frame.positive & (frame.prior > 0)
                 frame.viewmat = warped.viewmat(k, frame.view.viewmat)
-        shift = np.where(np.isfinite(warped.scale), 0.0, solved.shift)
-        return GlobalAlignment(np.where(np.isfinite(warped.scale), warped.scale, solved.scale), shift, solved.constrained, solved.pairs)
+        return GlobalAlignment(np.where(placed, warped.scale, solved.scale), np.where(placed, 0.0, solved.shift), solved.constrained, solved.pairs)
 
     def _plane_samples(self, k: int, frame: _Frame, scale: float, shift: float) -> list[PlaneSamples]:
         """Frame k's pixels on the planes of its segments at its alignment (every ``warp.plane_pixel_step``-th)."""
