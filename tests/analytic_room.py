@@ -13,12 +13,17 @@ import numpy as np
 from lhgs.data.capture import Capture, Intrinsics
 from lhgs.data.writer import FrameRecord, write_capture
 from lhgs.geometry.convention import GL_TO_CV, backproject_zdepth, normals_gl_to_cv
+from lhgs.init.planar_shift import ShiftConfig
 
 # Box room bounds (metres, world y up); asymmetric so that no two walls are equally far.
 BOX_MIN = np.array([-2.0, -1.2, -1.9])
 BOX_MAX = np.array([1.7, 1.4, 2.1])
 # Six planes n . x = d with inward normals (towards the cameras inside).
 BOX_PLANES = [(np.eye(3)[a] * s, s * (BOX_MIN if s > 0 else BOX_MAX)[a]) for a in range(3) for s in (1.0, -1.0)]
+# Exact priors carry no smooth wave to bias a frame's planar shift, so every frame whose planes
+# fix it at all keeps it; the default threshold (ShiftConfig.min_total_spread) is set for the
+# waves of noisy priors, and leaves the box room's frames that face a wall to their pairs.
+EXACT_PRIOR_SHIFTS = ShiftConfig(min_total_spread=ShiftConfig().min_reference_spread)
 
 
 @dataclass

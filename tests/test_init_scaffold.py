@@ -14,7 +14,7 @@ from lhgs.init.plane_lifting import PlaneConfig
 from lhgs.init.plane_scaffold import PlaneScaffold
 from lhgs.init.plane_segmentation import SegmentationConfig
 from lhgs.registry import entries
-from tests.analytic_room import BOX_PLANES, box_distance, box_plane_ids, write_room
+from tests.analytic_room import BOX_PLANES, EXACT_PRIOR_SHIFTS, box_distance, box_plane_ids, write_room
 
 
 @pytest.fixture(scope="module")
@@ -64,7 +64,7 @@ def test_per_frame_affine_priors_are_recovered(tmp_path):
     scales = np.r_[1.0, np.exp(rng.uniform(np.log(0.5), np.log(2.0), 23))]
     shifts = np.r_[0.0, rng.uniform(-0.5, 0.5, 23)]
     capture = write_room(tmp_path, prior_depth=lambda i, z: scales[i] * z + shifts[i])
-    stats = PlaneScaffold().run(capture).stats
+    stats = PlaneScaffold(planar_shift=EXACT_PRIOR_SHIFTS).run(capture).stats
     alpha = 1.0 / scales
     beta = -shifts / scales
     ok = [k for k, i in enumerate(stats["frame_indices"]) if str(i) not in stats["fallback_frames"]]
@@ -72,6 +72,12 @@ def test_per_frame_affine_priors_are_recovered(tmp_path):
     # Exact affine priors: recovered to 1e-3 relative (the accumulated pixel-centre error).
     np.testing.assert_allclose(np.array(stats["frame_scale"])[ok], alpha[ok], rtol=1e-3)
     np.testing.assert_allclose(np.array(stats["frame_shift"])[ok], beta[ok], atol=3e-3)
+    # At the default threshold the frames facing a wall have no planar shift (11 of 24 here) and
+    # their pairs place them: to 1 % (measured 0.96 % at most, 0.42 % median).
+    default = PlaneScaffold().run(capture).stats
+    assert default["frames_without_planar_shift"] > stats["frames_without_planar_shift"]
+    errors = np.abs(np.array(default["frame_scale"])[ok] / alpha[ok] - 1.0)
+    assert errors.max() < 0.015 and np.median(errors) < 0.006
 
 
 def test_frame_without_overlap_keeps_previous_alignment(tmp_path):

@@ -8,7 +8,7 @@ import pytest
 
 from lhgs.init.plane_scaffold import PlaneScaffold, _ScaffoldStats
 from lhgs.init.warp_alignment import WarpAlignmentConfig, refine_with_warps
-from tests.analytic_room import warped_prior, write_room
+from tests.analytic_room import EXACT_PRIOR_SHIFTS, warped_prior, write_room
 
 
 def _inputs(capture, scaffold: PlaneScaffold):
@@ -68,7 +68,7 @@ def test_drifting_centres_are_partly_recovered(tmp_path):
     rng = np.random.default_rng(3)
     offsets = np.concatenate([np.zeros((1, 3)), np.cumsum(0.0058 * rng.standard_normal((23, 3)), axis=0)])
     capture = write_room(tmp_path, device_offsets_m=offsets)
-    scaffold = PlaneScaffold()
+    scaffold = PlaneScaffold(planar_shift=EXACT_PRIOR_SHIFTS)
     frames, solved, segments = _inputs(capture, scaffold)
     views = [f.view for f in frames]
     errors = {}

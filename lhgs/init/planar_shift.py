@@ -35,17 +35,26 @@ class ShiftConfig:
     # Segments whose std of n . r is below this share of its mean are nearly fronto-parallel:
     # their points fix the shift so weakly that their outliers would dominate it.
     min_ray_spread: float = 0.02
-    # The fit is trusted when the pooled spread of n . r, relative to its mean, reaches this
-    # (about one 20-pixel-wide oblique strip at 160 px); below it the frame keeps a fallback.
-    min_total_spread: float = 0.05
+    # A frame's fit is trusted when the pooled spread of n . r, relative to its mean, reaches
+    # this; below it the frame has no shift estimate and its pairs place it (the warp alignment
+    # leaves its shift free). On the default synthetic priors a frame below 0.1 errs by 6.6 % of
+    # its median prior (median; 25 % p90), one of 0.15-0.2 by 2.5 %: the prior's smooth wave
+    # bends a plane seen nearly straight on like a shift. 0.12 measured best over four generator
+    # seeds (docs/decisions.md); at 0.15 too few frames are held and the alignment drifts.
+    min_total_spread: float = 0.12
+    # The first frame's fit is trusted from this spread on (about one 20-pixel-wide oblique strip
+    # at 160 px): its scale is the metric scale search's unknown, and the search cannot move its
+    # shift, so without an estimate it starts at 0, far worse (36 % of the median prior on the
+    # 80x60 bedroom of the tests) than a weakly conditioned estimate.
+    min_reference_spread: float = 0.05
     # A shift that leaves more than this share of the fitted plane pixels at zero or negative
     # depth contradicts its own prior (an exact plane never does): a mis-segmented or badly
     # warped frame, trusted as if it had no oblique plane. 1 % tolerates stray outlier pixels.
     max_nonpositive_share: float = 0.01
 
     def validate(self) -> None:
-        if self.iterations < 1 or self.pixel_step < 1 or self.huber_rel <= 0 or self.min_ray_spread < 0 or self.min_total_spread <= 0:
-            raise ValueError("iterations and pixel_step must be >= 1, huber_rel and min_total_spread positive, min_ray_spread >= 0")
+        if self.iterations < 1 or self.pixel_step < 1 or self.huber_rel <= 0 or self.min_ray_spread < 0 or min(self.min_total_spread, self.min_reference_spread) <= 0:
+            raise ValueError("iterations and pixel_step must be >= 1, huber_rel, min_total_spread and min_reference_spread positive, min_ray_spread >= 0")
         if not 0.0 <= self.max_nonpositive_share < 1.0:
             raise ValueError(f"max_nonpositive_share = {self.max_nonpositive_share}: must lie in [0, 1)")
 
@@ -53,8 +62,13 @@ class ShiftConfig:
 @dataclass
 class ShiftFit:
     shift: float  # b, prior units: the prior plus b is proportional to z-depth
-    conditioned: bool  # False: too few oblique plane pixels, or a shift that leaves depths <= 0
+    spread: float  # pooled std of n . r over the fitted pixels relative to its mean (0: none)
+    consistent: bool  # False: the shift leaves more than max_nonpositive_share of them at depth <= 0
     segments: int  # segments that took part
+
+    def trusted(self, min_spread: float) -> bool:
+        """Whether the fit fixes the shift: enough oblique plane pixels and no contradiction."""
+        return self.consistent and self.spread >= min_spread
 
 
 def fit_planar_shift(prior: np.ndarray, labels: np.ndarray, rays: np.ndarray, normals: np.ndarray, cfg: ShiftConfig) -> ShiftFit:
@@ -62,7 +76,7 @@ def fit_planar_shift(prior: np.ndarray, labels: np.ndarray, rays: np.ndarray, no
     camera rays [P, 3] (z = 1) and unit prior normals [P, 3] facing the camera."""
     pix = np.flatnonzero(labels >= 0)[:: cfg.pixel_step]
     if pix.size == 0:
-        return ShiftFit(0.0, False, 0)
+        return ShiftFit(0.0, 0.0, False, 0)
     seg = labels[pix]
     count = int(seg.max()) + 1
     sums = np.stack([np.bincount(seg, normals[pix, k], count) for k in range(3)], axis=1)
@@ -72,7 +86,7 @@ def fit_planar_shift(prior: np.ndarray, labels: np.ndarray, rays: np.ndarray, no
     spread_ok = _relative_spread(g, seg, weights, count) >= cfg.min_ray_spread
     keep = spread_ok[seg]
     if not keep.any():
-        return ShiftFit(0.0, False, 0)
+        return ShiftFit(0.0, 0.0, False, 0)
     g, seg, d, weights = g[keep], seg[keep], prior[pix[keep]], weights[keep]
     y = g * d
     shift, rel = 0.0, np.empty(g.size)
@@ -81,7 +95,7 @@ def fit_planar_shift(prior: np.ndarray, labels: np.ndarray, rays: np.ndarray, no
         weights = huber_weights(rel, cfg.huber_rel)
     total = float(np.sqrt((_demean(g, seg, np.ones_like(g), count) ** 2).mean()) / np.abs(g).mean())
     consistent = float((d + shift <= 0).mean()) <= cfg.max_nonpositive_share
-    return ShiftFit(shift, total >= cfg.min_total_spread and consistent, int(np.unique(seg).size))
+    return ShiftFit(shift, total, consistent, int(np.unique(seg).size))
 
 
 def _group_mean(x: np.ndarray, seg: np.ndarray, w: np.ndarray, count: int) -> np.ndarray:

@@ -200,7 +200,11 @@ class PlaneScaffold:
             labels = seg.labels
             stats.tiny_segments += seg.tiny_segments
             fit = fit_planar_shift(prior, labels, rays, normals, self.planar_shift)
-            planar = fit.shift if fit.conditioned else planar
+            cfg = self.planar_shift
+            if fit.trusted(cfg.min_reference_spread if i == capture.train_indices[0] else cfg.min_total_spread):
+                planar = fit.shift
+            else:
+                stats.frames_without_planar_shift += 1
         view = FrameView(np.where(positive, prior, 0.0).reshape(intr.height, intr.width), intr.K(), frame.viewmat, planar, bool(positive.any()))
         return _Frame(prior, positive, rays, normals, labels, view, singular, frame.viewmat)
 
@@ -316,6 +320,7 @@ class _ScaffoldStats:
     consensus_planes: int = 0  # physical planes seen by two or more frames
     consensus_observations: int = 0  # (frame, segment) planes that took part
     nonpositive_prior_pixels: int = 0
+    frames_without_planar_shift: int = 0  # too few oblique plane pixels: the pairs place their shift
     metric_scale: float = 1.0  # the global depth factor found (1: frame 0's prior scale kept)
     metric_inconsistency: float | None = None  # its mean capped |log depth ratio| over pairs
     points_before_downsample: int = 0
