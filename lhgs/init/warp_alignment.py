@@ -21,7 +21,8 @@ depth ratio of a pixel of frame i carried into frame j against frame j's depth t
 - the flatness: a warp that every frame shares as a function of the viewing direction is
   consistent in every overlap, but it bends walls;
 - the priors: the shifts about each frame's planar estimate (freed, they trade against the
-  warps; a frame whose pairs contradict its estimate is released after the first round), the
+  warps; a frame whose pairs contradict its estimate is released after the first round, and a
+  frame without one, its planes seen nearly straight on, is free from the start), the
   warps small and smooth, the centre corrections a random walk in time from frame
   0's, and the frames' mean depth at the start's (the metric scale search's), which the pairs see
   only through the small parallax.
@@ -97,8 +98,9 @@ class WarpAlignmentConfig:
     # corrections between consecutive training frames. ARKit drifts about 2 cm/s (PAPER_FACTS,
     # the generator's default), but along a frame's axis a correction also takes up its shift's
     # error (the two add the same constant to its pairs' depths), so the prior is set below the
-    # device's rate: 1.25 cm/s, the middle of the best range measured (1-1.5 cm/s; 2 cm/s cost
-    # primary bedroom 3 points at 5 cm, below 1 cm/s it fell by 10; docs/benchmarks.md).
+    # device's rate: 1.25 cm/s, the best of the rates measured over four generator seeds (on the
+    # benchmark's seed 0.5-2 cm/s all meet the targets; 2 cm/s cost another seed's studio 7
+    # points; docs/benchmarks.md).
     centre_drift_m_per_s: float = 0.0125
     # Seconds between consecutive frames when the capture has no timestamps (a 24 s sweep of 48).
     frame_interval_s: float = 0.5
