@@ -40,7 +40,7 @@ class ShiftConfig:
     # leaves its shift free). On the default synthetic priors a frame below 0.1 errs by 6.6 % of
     # its median prior (median; 25 % p90), one of 0.15-0.2 by 2.5 %: the prior's smooth wave
     # bends a plane seen nearly straight on like a shift. 0.12 measured best over four generator
-    # seeds (docs/decisions.md); at 0.15 too few frames are held and the alignment drifts.
+    # seeds (docs/decisions.md); at 0.14 too few frames are held and the alignment drifts.
     min_total_spread: float = 0.12
     # The first frame's fit is trusted from this spread on (about one 20-pixel-wide oblique strip
     # at 160 px): its scale is the metric scale search's unknown, and the search cannot move its
@@ -76,7 +76,7 @@ def fit_planar_shift(prior: np.ndarray, labels: np.ndarray, rays: np.ndarray, no
     camera rays [P, 3] (z = 1) and unit prior normals [P, 3] facing the camera."""
     pix = np.flatnonzero(labels >= 0)[:: cfg.pixel_step]
     if pix.size == 0:
-        return ShiftFit(0.0, 0.0, False, 0)
+        return ShiftFit(0.0, 0.0, True, 0)
     seg = labels[pix]
     count = int(seg.max()) + 1
     sums = np.stack([np.bincount(seg, normals[pix, k], count) for k in range(3)], axis=1)
@@ -86,7 +86,7 @@ def fit_planar_shift(prior: np.ndarray, labels: np.ndarray, rays: np.ndarray, no
     spread_ok = _relative_spread(g, seg, weights, count) >= cfg.min_ray_spread
     keep = spread_ok[seg]
     if not keep.any():
-        return ShiftFit(0.0, 0.0, False, 0)
+        return ShiftFit(0.0, 0.0, True, 0)
     g, seg, d, weights = g[keep], seg[keep], prior[pix[keep]], weights[keep]
     y = g * d
     shift, rel = 0.0, np.empty(g.size)
