@@ -2,9 +2,10 @@
 init, with accuracy and completeness in ``extra_info``.
 
     pytest benchmarks/bench_init.py --benchmark-only [-k plane_scaffold]
-    python benchmarks/bench_init.py [--ideal] [INIT ...]  # a Markdown table of the quality figures
+    python benchmarks/bench_init.py [--ideal] [--seed N] [INIT ...]  # a Markdown table of the quality figures
 
-``--ideal`` uses ``SynthConfig.ideal()`` (exact priors, no drift) in scenes of their own.
+``--ideal`` uses ``SynthConfig.ideal()`` (exact priors, no drift) in scenes of their own;
+``--seed N`` the generator's seed N (other sweep jitter, drift and prior errors; 0 is the default).
 
 Every registered init entry is benchmarked, so entries added later join without edits.
 Scenes are generated once into ``$LHGS_BENCH_SCENES`` (default: a temporary folder).
@@ -12,8 +13,9 @@ Scenes are generated once into ``$LHGS_BENCH_SCENES`` (default: a temporary fold
 
 from __future__ import annotations
 
+import argparse
+import dataclasses
 import os
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -29,22 +31,24 @@ SCENE_NAMES = tuple(SCENES)
 INIT_NAMES = tuple(sorted(entries("init")))
 
 
-def scene_root(ideal: bool = False) -> Path:
+def scene_root(ideal: bool = False, seed: int = 0) -> Path:
     root = os.environ.get("LHGS_BENCH_SCENES")
     base = Path(root) if root else Path(tempfile.gettempdir()) / "lhgs_bench_scenes"
+    base = base / f"seed{seed}" if seed else base
     return base / "ideal" if ideal else base
 
 
-def load_scene(name: str, ideal: bool = False) -> Capture:
-    folder = scene_root(ideal) / name
+def load_scene(name: str, ideal: bool = False, seed: int = 0) -> Capture:
+    folder = scene_root(ideal, seed) / name
     if not (folder / "transforms.json").is_file():
-        generate(name, scene_root(ideal), SynthConfig.ideal() if ideal else SynthConfig())
+        config = SynthConfig.ideal() if ideal else SynthConfig()
+        generate(name, scene_root(ideal, seed), dataclasses.replace(config, seed=seed))
     return Capture.load(folder)
 
 
-def evaluate(init: str, scene: str, ideal: bool = False) -> dict:
+def evaluate(init: str, scene: str, ideal: bool = False, seed: int = 0) -> dict:
     """Run one init on one scene and score it: the figures of docs/benchmarks.md."""
-    capture = load_scene(scene, ideal)
+    capture = load_scene(scene, ideal, seed)
     start = time.perf_counter()
     result = entries("init")[init]().run(capture)
     elapsed = time.perf_counter() - start
@@ -70,6 +74,12 @@ def markdown_table(rows: list[dict]) -> str:
 
 
 if __name__ == "__main__":
-    ideal = "--ideal" in sys.argv[1:]
-    names = [a for a in sys.argv[1:] if a != "--ideal"] or list(INIT_NAMES)
-    print(markdown_table([evaluate(i, s, ideal) for i in names for s in SCENE_NAMES]))
+    parser = argparse.ArgumentParser(description="Quality figures of the initializations on the five synthetic rooms.")
+    parser.add_argument("inits", nargs="*", metavar="INIT", help=f"default: all of {', '.join(INIT_NAMES)}")
+    parser.add_argument("--ideal", action="store_true", help="exact priors, no drift")
+    parser.add_argument("--seed", type=int, default=0, help="the generator's seed (default 0)")
+    args = parser.parse_args()
+    unknown = sorted(set(args.inits) - set(INIT_NAMES))
+    if unknown:
+        parser.error(f"unknown init {', '.join(unknown)}: choose from {', '.join(INIT_NAMES)}")
+    print(markdown_table([evaluate(i, s, args.ideal, args.seed) for i in args.inits or INIT_NAMES for s in SCENE_NAMES]))
