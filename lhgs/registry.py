@@ -23,6 +23,11 @@ REGISTRY: dict[str, dict[str, type]] = {slot: {} for slot in SLOTS}
 # Modules whose import registers a slot's entries.
 _ENTRY_MODULES: dict[str, tuple[str, ...]] = {
     "init": ("lhgs.init",),
+    "strategy": ("lhgs.strategy",),
+    "pose": ("lhgs.pose",),
+    "tone": ("lhgs.tone",),
+    "regularizer": ("lhgs.regularizer",),
+    "backend": ("lhgs.render.backend_config",),
 }
 
 

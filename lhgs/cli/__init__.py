@@ -15,6 +15,7 @@ COMMANDS = {
     "synth": "lhgs.cli.synth",
     "validate": "lhgs.cli.validate",
     "init": "lhgs.cli.init",
+    "train": "lhgs.cli.train",
 }
 
 # Exit code for bad input (a capture or config that violates its format).

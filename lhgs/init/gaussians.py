@@ -21,6 +21,9 @@ SH_C0 = 0.28209479177387814
 class GaussianInitConfig:
     # Spherical-harmonic degree of the colour model; gsplat and 3DGS use 3.
     sh_degree: int = 3
+    # Flatten Gaussians on planes (LighthouseGS's plane-guided init); False gives 3DGS's
+    # isotropic Gaussians even where the init has normals.
+    plane_guided: bool = True
     # Initial opacity, 3DGS/gsplat's default (the paper states none).
     opacity: float = 0.1
     # Neighbours for the initial scale: RMS distance to the 3 nearest, as gsplat's trainer.
@@ -87,7 +90,7 @@ def init_gaussians(points: PointCloud, cfg: GaussianInitConfig = GaussianInitCon
     scales = np.repeat(scale[:, None], 3, axis=1)
     quats = np.tile([1.0, 0.0, 0.0, 0.0], (n, 1))  # identity (3DGS); gsplat draws random ones
     normals = points.normals if points.normals is not None else np.full((n, 3), np.nan)
-    planar = np.isfinite(normals).all(1)
+    planar = np.isfinite(normals).all(1) & cfg.plane_guided
     if planar.any():
         unit = normals[planar] / np.linalg.norm(normals[planar], axis=1, keepdims=True)
         bases = torch.as_tensor(plane_bases(unit.astype(np.float64)))

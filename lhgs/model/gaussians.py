@@ -1,0 +1,127 @@
+"""The Gaussian model: raw parameters, their activations, and one Adam per parameter."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from torch import Tensor
+
+from lhgs.config import require_positive
+from lhgs.init.gaussians import GaussianParams
+
+PARAM_NAMES = ("means", "quats", "scales", "opacities", "sh0", "shN")
+
+
+@dataclass(frozen=True)
+class OptimConfig:
+    """3DGS learning rates (PAPER_FACTS §7, gsplat's simple_trainer). Milestones are on the paper's
+    30k-step clock; the trainer maps them to the profile's length."""
+
+    # Position lr at the start and end of an exponential decay over the whole run, times the
+    # scene scale (3DGS multiplies by the camera extent; gsplat by its scene scale).
+    means_lr: float = 1.6e-4
+    means_lr_final: float = 1.6e-6
+    # gsplat's and most releases' scaling lr (graphdeco's commit 01f0874 has 1e-3).
+    scales_lr: float = 5e-3
+    quats_lr: float = 1e-3
+    opacities_lr: float = 5e-2
+    sh0_lr: float = 2.5e-3
+    # Higher SH bands learn 20x slower than the DC term (3DGS).
+    shN_lr: float = 2.5e-3 / 20
+    # Adam's eps: 3DGS and gsplat use 1e-15 (a larger eps slows the tiny position updates).
+    eps: float = 1e-15
+    # One SH degree more every this many paper steps, up to the model's degree (3DGS: 1000).
+    sh_degree_interval: int = 1000
+
+    def validate(self) -> None:
+        require_positive(self, "means_lr", "means_lr_final", "scales_lr", "quats_lr", "opacities_lr", "sh0_lr",
+                         "shN_lr", "eps", "sh_degree_interval")
+
+
+class GaussianModel:
+    """N Gaussians as raw leaf tensors (``params``) and one Adam each (``optimizers``).
+
+    Raw forms: ``scales`` are log standard deviations (metres), ``opacities`` logits, ``quats``
+    unnormalised (w, x, y, z). The set of Gaussians changes only through ``lhgs.model.surgery``.
+    """
+
+    def __init__(self, params: dict[str, Tensor], optim: OptimConfig, scene_scale: float, sh_degree: int):
+        self.params = params
+        self.optim_cfg = optim
+        self.scene_scale = scene_scale
+        self.sh_degree = sh_degree
+        lrs = self.base_lrs()
+        # fused Adam runs all of a tensor's update in one compiled pass on the CPU too.
+        self.optimizers = {
+            name: torch.optim.Adam([{"params": [p], "lr": lrs[name], "name": name}], eps=optim.eps, fused=True)
+            for name, p in params.items()
+        }
+
+    @classmethod
+    def from_params(cls, init: GaussianParams, optim: OptimConfig, scene_scale: float) -> "GaussianModel":
+        raw = {
+            "means": init.means,
+            "quats": init.quats,
+            "scales": torch.log(init.scales),
+            "opacities": torch.logit(init.opacities),
+            "sh0": init.sh0,
+            "shN": init.shN,
+        }
+        params = {k: torch.nn.Parameter(v.detach().clone().float().contiguous()) for k, v in raw.items()}
+        sh_degree = int(round((init.shN.shape[1] + 1) ** 0.5)) - 1
+        return cls(params, optim, scene_scale, sh_degree)
+
+    def __len__(self) -> int:
+        return int(self.params["means"].shape[0])
+
+    def base_lrs(self) -> dict[str, float]:
+        cfg = self.optim_cfg
+        return {
+            "means": cfg.means_lr * self.scene_scale, "quats": cfg.quats_lr, "scales": cfg.scales_lr,
+            "opacities": cfg.opacities_lr, "sh0": cfg.sh0_lr, "shN": cfg.shN_lr,
+        }
+
+    # Activations ---------------------------------------------------------------------------
+    @property
+    def means(self) -> Tensor:  # [N, 3] metres
+        return self.params["means"]
+
+    @property
+    def quats(self) -> Tensor:  # [N, 4] (w, x, y, z), normalised by the renderer
+        return self.params["quats"]
+
+    @property
+    def scales(self) -> Tensor:  # [N, 3] metres
+        return torch.exp(self.params["scales"])
+
+    @property
+    def opacities(self) -> Tensor:  # [N] in (0, 1)
+        return torch.sigmoid(self.params["opacities"])
+
+    @property
+    def colors(self) -> Tensor:  # [N, K, 3] SH coefficients
+        return torch.cat([self.params["sh0"], self.params["shN"]], dim=1)
+
+    def active_sh_degree(self, paper_step: float) -> int:
+        """SH degree in use at ``paper_step`` (a step on the paper's 30k clock)."""
+        return min(self.sh_degree, int(paper_step // self.optim_cfg.sh_degree_interval))
+
+    # Optimisation --------------------------------------------------------------------------
+    def set_means_lr(self, progress: float) -> None:
+        """Exponential position-lr decay from ``means_lr`` to ``means_lr_final`` over progress in [0, 1]."""
+        cfg = self.optim_cfg
+        lr = cfg.means_lr * (cfg.means_lr_final / cfg.means_lr) ** min(max(progress, 0.0), 1.0)
+        for group in self.optimizers["means"].param_groups:
+            group["lr"] = lr * self.scene_scale
+
+    def zero_grad(self) -> None:
+        for opt in self.optimizers.values():
+            opt.zero_grad(set_to_none=True)
+
+    def step(self) -> None:
+        for opt in self.optimizers.values():
+            opt.step()
+
+    def state_dict(self) -> dict[str, Tensor]:
+        return {k: v.detach().clone() for k, v in self.params.items()}

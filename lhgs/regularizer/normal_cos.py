@@ -1,0 +1,43 @@
+"""L_cos = 1 - cos(N̂, N): rendered normals against the monocular prior (PAPER_FACTS §4).
+
+Averaged over the pixels where both are defined: the render covers the pixel (alpha above
+``min_alpha``, see ``masks.COVERAGE_ALPHA``) and the prior has an estimate (non-zero). Both
+maps are camera-frame (OpenCV axes) and face the camera, so no sign flip is needed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from torch import Tensor
+
+from lhgs.config import require_non_negative
+from lhgs.regularizer.base import Needs
+from lhgs.regularizer.masks import COVERAGE_ALPHA, covered, masked_mean, nonzero_vectors
+from lhgs.registry import register
+from lhgs.train.context import StepContext
+
+# Guards the cosine's denominator; real normals are unit length, far above it.
+_NORM_EPS = 1e-8
+
+
+@register("regularizer", "normal_cos")
+@dataclass(frozen=True)
+class NormalCos:
+    # λ_normal, shared by the three normal terms (LighthouseGS §3.2).
+    weight: float = 0.05
+    # Pixels at or below this accumulated opacity are skipped (see masks.COVERAGE_ALPHA).
+    min_alpha: float = COVERAGE_ALPHA
+
+    def validate(self) -> None:
+        require_non_negative(self, "weight", "min_alpha")
+
+    def needs(self) -> Needs:
+        return Needs(normals=True, prior_normal=True)
+
+    def loss(self, ctx: StepContext) -> Tensor:
+        rendered, prior = ctx.render.normals, ctx.priors.normal  # [C, H, W, 3]
+        mask = covered(ctx.render.alphas, self.min_alpha) & nonzero_vectors(prior)  # [C, H, W]
+        lengths = (rendered.norm(dim=-1) * prior.norm(dim=-1)).clamp_min(_NORM_EPS)
+        cos = (rendered * prior).sum(dim=-1) / lengths  # [C, H, W]
+        return masked_mean(1.0 - cos, mask)

@@ -1,0 +1,22 @@
+"""The interface of a ``strategy`` registry entry."""
+
+from __future__ import annotations
+
+from typing import Any, Protocol
+
+from lhgs.train.context import StepContext
+
+
+class Strategy(Protocol):
+    """A config dataclass with these methods; it holds hyperparameters only."""
+
+    absgrad: bool  # whether the renderer must fill ``meta["means2d"].absgrad`` (AbsGS)
+
+    def initialize_state(self, scene_scale: float) -> dict[str, Any]:
+        """The running state of one run (per-Gaussian statistics are tensors with first dim N)."""
+
+    def step_pre_backward(self, ctx: StepContext) -> None:
+        """Called after rendering, before backward (e.g. to retain the 2D means' gradient)."""
+
+    def step_post_backward(self, ctx: StepContext) -> None:
+        """Called after backward and the optimizer step; may change the Gaussians via surgery."""

@@ -1,0 +1,194 @@
+"""The resolved configuration of one training run, and how it is composed.
+
+A run's config is the deep merge, in order, of a method file (``configs/methods/NAME.toml``), a
+profile file (``configs/profiles/NAME.toml``) and ``--set dotted.key=value`` overrides, loaded
+strictly into ``TrainConfig``. Slot tables (init, strategy, pose, tone, backend) name their
+registry entry with ``name``; ``regularizer`` is a table of terms keyed by entry name. Every
+table is validated against its entry's dataclass on load, so a typo fails before a run starts.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from lhgs.config import from_dict, require_positive, to_dict
+from lhgs.errors import ConfigError
+from lhgs.eval.lpips import LPIPSConfig
+from lhgs.init.gaussians import GaussianInitConfig
+from lhgs.model.gaussians import OptimConfig
+from lhgs.pose.residual import ResidualPose
+from lhgs.registry import build_config
+from lhgs.tone.affine import AffineTone
+
+SLOT_TABLES = ("init", "strategy", "pose", "tone", "backend")
+# The project's data folders sit beside the package (an editable checkout).
+CONFIG_ROOT = Path(__file__).resolve().parents[2] / "configs"
+
+
+@dataclass(frozen=True)
+class DataConfig:
+    # Images wider than this are downscaled (area filter) with their intrinsics; None keeps the
+    # capture's size. Profiles set it: the CPU cannot train full phone resolution.
+    max_width: int | None = None
+
+    def validate(self) -> None:
+        require_positive(self, "max_width")
+
+
+@dataclass(frozen=True)
+class EvalConfig:
+    # Paper steps between two points of curve.csv (test PSNR/SSIM against training time).
+    curve_every: int = 1000
+    # Test-time refinement steps, every test view at once (the paper: 20k, after CF-3DGS).
+    ttr_steps: int = 20000
+    # Test-time refinement of test views' poses and tones; no view is held (no gauge: the
+    # Gaussians are frozen). Same learning rates as training's corrections.
+    ttr_pose: ResidualPose = field(default_factory=lambda: ResidualPose(hold_first=False))
+    ttr_tone: AffineTone = field(default_factory=lambda: AffineTone(hold_first=False))
+    # LPIPS weights (local files); unset: LPIPS is recorded as unavailable, with the reason.
+    lpips: LPIPSConfig = field(default_factory=LPIPSConfig)
+
+    def validate(self) -> None:
+        require_positive(self, "curve_every")
+        if self.ttr_steps < 0:
+            raise ValueError(f"ttr_steps = {self.ttr_steps}: must be >= 0")
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    # The method's name as it appears in tables (the method file sets it).
+    method: str = "custom"
+    # The profile it ran under (smoke, cpu, paper).
+    profile: str = "custom"
+    # Training steps, one training view per step (3DGS). Milestones scale with it (lhgs.train.clock).
+    steps: int = 30000
+    seed: int = 0
+    # Scene scale (metres) for the position lr and the ADC size thresholds; None: gsplat's rule,
+    # 1.1 x the largest distance of a training camera from their centroid (decisions.md).
+    scene_scale: float | None = None
+    # Steps between two plain log lines (and step-log rows).
+    log_every: int = 100
+    data: DataConfig = field(default_factory=DataConfig)
+    gaussians: GaussianInitConfig = field(default_factory=GaussianInitConfig)
+    optim: OptimConfig = field(default_factory=OptimConfig)
+    eval: EvalConfig = field(default_factory=EvalConfig)
+    init: dict[str, Any] = field(default_factory=lambda: {"name": "plane_scaffold"})
+    strategy: dict[str, Any] = field(default_factory=lambda: {"name": "adc"})
+    pose: dict[str, Any] = field(default_factory=lambda: {"name": "off"})
+    tone: dict[str, Any] = field(default_factory=lambda: {"name": "off"})
+    backend: dict[str, Any] = field(default_factory=lambda: {"name": "auto"})
+    regularizer: dict[str, Any] = field(default_factory=lambda: {"photometric": {}})
+
+    def validate(self) -> None:
+        require_positive(self, "steps", "scene_scale", "log_every")
+        build_modules(self)  # every slot table against its entry's dataclass
+
+
+@dataclass(frozen=True)
+class Modules:
+    """The typed registry configs of a TrainConfig's slot tables."""
+
+    init: Any
+    strategy: Any
+    pose: Any
+    tone: Any
+    backend: Any
+    regularizers: dict[str, Any]
+
+
+def build_modules(cfg: TrainConfig, source: str = "<config>") -> Modules:
+    slots = {slot: build_config(slot, _table(getattr(cfg, slot), slot, source), source) for slot in SLOT_TABLES}
+    terms = {}
+    for name, table in _table(cfg.regularizer, "regularizer", source).items():
+        if "name" in _table(table, f"regularizer.{name}", source):
+            raise ConfigError(source, f"regularizer.{name}.name", "terms are named by their key")
+        terms[name] = build_config("regularizer", {"name": name, **table}, source)
+    return Modules(regularizers=terms, **slots)
+
+
+def resolved(cfg: TrainConfig) -> dict[str, Any]:
+    """Plain data of ``cfg`` with every slot table completed with its entry's defaults."""
+    mods = build_modules(cfg)
+    out = to_dict(dataclasses.replace(cfg, **{s: {} for s in SLOT_TABLES}, regularizer={}))
+    for slot in SLOT_TABLES:
+        out[slot] = {"name": getattr(cfg, slot)["name"], **to_dict(getattr(mods, slot))}
+    out["regularizer"] = {name: to_dict(term) for name, term in mods.regularizers.items()}
+    return out
+
+
+def load_train_config(method: str, profile: str | None = None, overrides: list[str] = ()) -> TrainConfig:
+    """Method file + profile file + ``dotted.key=value`` overrides, merged and loaded strictly."""
+    method_path = _find(method, "methods")
+    data = _read_toml(method_path)
+    sources = [str(method_path)]
+    if profile is not None:
+        profile_path = _find(profile, "profiles")
+        data = deep_merge(data, _read_toml(profile_path))
+        data.setdefault("profile", profile_path.stem)
+        sources.append(str(profile_path))
+    for item in overrides:
+        data = deep_merge(data, parse_override(item))
+    if overrides:
+        sources.append("--set")
+    return from_dict(TrainConfig, data, source=" + ".join(sources))
+
+
+def parse_override(item: str) -> dict[str, Any]:
+    """``a.b.c=value`` -> {"a": {"b": {"c": value}}}; the value is read as TOML, else as a string."""
+    key, sep, text = item.partition("=")
+    if not sep or not key.strip():
+        raise ConfigError("--set", item, "expected dotted.key=value")
+    try:
+        value = tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = text
+    out: dict[str, Any] = {}
+    node = out
+    parts = key.strip().split(".")
+    for part in parts[:-1]:
+        node = node.setdefault(part, {})
+    node[parts[-1]] = value
+    return out
+
+
+def deep_merge(base: dict[str, Any], extra: dict[str, Any]) -> dict[str, Any]:
+    """``base`` updated by ``extra``, tables merged key by key (a field that the new entry of a
+    renamed slot lacks is then a strict-loading error, never silently dropped)."""
+    out = copy.deepcopy(base)
+    for key, value in extra.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = deep_merge(out[key], value)
+        else:
+            out[key] = copy.deepcopy(value)
+    return out
+
+
+def _find(name: str, kind: str) -> Path:
+    path = Path(name)
+    if path.suffix == ".toml":
+        if not path.is_file():
+            raise ConfigError(name, "<file>", "not found")
+        return path
+    path = CONFIG_ROOT / kind / f"{name}.toml"
+    if not path.is_file():
+        known = sorted(p.stem for p in (CONFIG_ROOT / kind).glob("*.toml"))
+        raise ConfigError(f"--{kind[:-1]}", name, f"unknown (known: {', '.join(known)}, or a .toml path)")
+    return path
+
+
+def _read_toml(path: Path) -> dict[str, Any]:
+    try:
+        return tomllib.loads(path.read_text())
+    except (OSError, tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
+        raise ConfigError(str(path), "<file>", f"unreadable TOML ({err})") from None
+
+
+def _table(value: Any, key: str, source: str) -> dict[str, Any]:
+    if not isinstance(value, dict):
+        raise ConfigError(source, key, f"expected a table, got {value!r}")
+    return value

@@ -1,0 +1,130 @@
+"""The training loop: one function that calls the registered modules through their hooks.
+
+Per step: pick a training view, correct its pose (pose slot), render (backend slot), correct its
+tone (tone slot), sum the weighted loss terms (regularizer slot), backward, step every
+optimiser, then let the strategy grow and prune (strategy slot). The loop never branches on a
+module's type. Wall-clock training time excludes the periodic test evaluation, so curve.csv
+gives error against training time.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from functools import reduce
+from typing import Callable
+
+import torch
+
+from lhgs.data.capture import Capture
+from lhgs.init.cache import load_or_run
+from lhgs.init.gaussians import init_gaussians
+from lhgs.model.gaussians import GaussianModel
+from lhgs.regularizer.base import Needs
+from lhgs.train.clock import Clock
+from lhgs.train.config import Modules, TrainConfig, build_modules
+from lhgs.train.context import StepContext
+from lhgs.train.guard import check_finite
+from lhgs.train.progress import Progress
+from lhgs.train.render_views import render_views
+from lhgs.train.scene_data import SceneData, load_scene, scene_scale
+from lhgs.eval.image_metrics import psnr
+
+
+@dataclass
+class Trained:
+    """What training leaves for evaluation."""
+
+    model: GaussianModel
+    pose: torch.nn.Module  # per-training-frame corrections (rows() gives them)
+    tone: torch.nn.Module
+    scene: SceneData
+    modules: Modules
+    needs: Needs
+    train_s: float  # wall-clock seconds of training, evaluation excluded
+    init_s: float  # seconds the init took (0 on a cache hit) or read from the cache
+    init_stats: dict = field(default_factory=dict)
+    init_cache_hit: bool = False
+    steps_done: int = 0
+
+
+# Called at curve points with (step, train_s, trained-so-far); its time is not training time.
+CurveHook = Callable[[int, float, Trained], None]
+
+
+def needs_of(modules: Modules) -> Needs:
+    return reduce(lambda a, b: a | b, (term.needs() for term in modules.regularizers.values()), Needs())
+
+
+def train(capture: Capture, cfg: TrainConfig, on_curve: CurveHook | None = None,
+          progress: Progress | None = None) -> Trained:
+    modules = build_modules(cfg)
+    needs = needs_of(modules)
+    torch.manual_seed(cfg.seed)
+    generator = torch.Generator().manual_seed(cfg.seed)
+    scene = load_scene(capture, cfg.data.max_width, needs)
+    train_views = scene.train
+    init_start = time.perf_counter()
+    init, hit = load_or_run(capture, modules.init)
+    init_s = time.perf_counter() - init_start
+    scale = cfg.scene_scale or scene_scale(train_views.cameras.viewmats)
+    model = GaussianModel.from_params(init_gaussians(init.points, cfg.gaussians), cfg.optim, scale)
+    if init.viewmats is not None:  # an init that estimates its own poses replaces the device poses
+        train_views.cameras.viewmats = torch.as_tensor(init.viewmats[train_views.frame_ids], dtype=torch.float32)
+    n_train = len(train_views.frame_ids)
+    pose, tone = modules.pose.build(n_train), modules.tone.build(n_train)
+    aux_optims = [o for o in (modules.pose.optimizer(pose, cfg.steps), modules.tone.optimizer(tone, cfg.steps)) if o]
+    strategy = modules.strategy
+    state = strategy.initialize_state(scale)
+    state["synthetic"] = scene.synthetic
+    clock = Clock(cfg.steps)
+    trained = Trained(model, pose, tone, scene, modules, needs, 0.0, init_s, init.stats, hit)
+    cams = train_views.cameras
+    order = torch.empty(0, dtype=torch.long)
+    train_s, tick = 0.0, time.perf_counter()
+    for step in range(cfg.steps):
+        if len(model) == 0:
+            break  # every Gaussian was pruned: a defined outcome, reported by the caller
+        if len(order) == 0:  # a new epoch: every training view once, in random order (3DGS)
+            order = torch.randperm(n_train, generator=generator)
+        ids, order = order[:1], order[1:]
+        model.set_means_lr(clock.progress(step))
+        viewmats = pose(cams.viewmats[ids], ids)
+        render = render_views(model, viewmats, cams.Ks[ids], cams.width, cams.height, modules.backend,
+                              model.active_sh_degree(clock.paper(step)), needs, strategy.absgrad)
+        render.image = tone(render.raw_image, ids)
+        ctx = StepContext(step, clock, model, ids, type(cams)(viewmats, cams.Ks[ids], cams.width, cams.height), cams,
+                          train_views.images[ids], render, _priors(train_views, ids), state, generator)
+        strategy.step_pre_backward(ctx)
+        ctx.losses = {name: term.weight * term.loss(ctx) for name, term in modules.regularizers.items() if term.weight}
+        loss = sum(ctx.losses.values())
+        check_finite(step, {f"loss.{k}": v for k, v in ctx.losses.items()})
+        loss.backward()
+        model.step()
+        for opt in aux_optims:
+            opt.step()
+        strategy.step_post_backward(ctx)
+        model.zero_grad()
+        for opt in aux_optims:
+            opt.zero_grad()
+        if (step + 1) % cfg.log_every == 0 or step + 1 == cfg.steps:
+            check_finite(step, {f"params.{k}": v for k, v in model.params.items()})
+        now = time.perf_counter()
+        train_s += now - tick
+        trained.train_s, trained.steps_done = train_s, step + 1
+        if progress is not None:
+            progress.update(step, float(loss), psnr(render.image.detach()[0], ctx.target[0]), len(model), train_s)
+        if on_curve is not None and (clock.every(step + 1, cfg.eval.curve_every) or step + 1 == cfg.steps):
+            with torch.no_grad():
+                on_curve(step + 1, train_s, trained)
+        tick = time.perf_counter()
+    return trained
+
+
+def _priors(views, ids):
+    from lhgs.train.context import Priors
+
+    return Priors(
+        depth=None if views.prior_depths is None else views.prior_depths[ids],
+        normal=None if views.prior_normals is None else views.prior_normals[ids],
+    )
