@@ -36,12 +36,13 @@ def test_similarity_of_truth_scores_zero_and_recovers_scale():
     gt = _viewmats(rots, centres)
     rot_w = Rotation.from_euler("xyz", [30, -50, 110], degrees=True).as_matrix()
     est = _viewmats(*_similar(rots, centres, 2.5, rot_w, np.array([1.0, -2.0, 0.5])))
-    out = pose_errors(est, gt)
-    assert out["gauge"] == "sim3"
-    assert out["scale"] == pytest.approx(1 / 2.5, rel=1e-10)
-    assert max(out["rot_deg"]) < 1e-6 and max(out["trans_cm"]) < 1e-8
+    for gauge, name in (("orient", "orient"), ("centres", "sim3")):
+        out = pose_errors(est, gt, gauge=gauge)
+        assert out["gauge"] == name
+        assert out["scale"] == pytest.approx(1 / 2.5, rel=1e-10)
+        assert max(out["rot_deg"]) < 1e-6 and max(out["trans_cm"]) < 1e-8
     # Without scale the wrong size remains: centres are off by (1 - 1/2.5) of their spread.
-    rigid = pose_errors(est, gt, with_scale=False)
+    rigid = pose_errors(est, gt, with_scale=False, gauge="centres")
     assert rigid["gauge"] == "se3" and rigid["scale"] == 1.0
     assert max(rigid["rot_deg"]) < 1e-6 and rigid["trans_cm_mean"] > 5.0
     est_rigid = _viewmats(*_similar(rots, centres, 1.0, rot_w, np.array([0.3, 0.0, -1.0])))
@@ -64,8 +65,8 @@ def test_two_degree_rotation_of_one_frame():
     gt = _viewmats(rots, centres)
     bumped = rots.copy()
     bumped[7] = Rotation.from_rotvec(np.radians(2.0) * np.array([0.6, 0.0, 0.8])).as_matrix() @ rots[7]
-    out = pose_errors(_viewmats(bumped, centres), gt)
-    # The centres did not move, so the alignment is exact and the error is exactly 2.
+    out = pose_errors(_viewmats(bumped, centres), gt, gauge="centres")
+    # The centres did not move, so the centre alignment is exact and the error is exactly 2.
     assert out["rot_deg"][7] == pytest.approx(2.0, abs=1e-9)
     assert max(np.delete(out["rot_deg"], 7)) < 1e-9
     assert out["rot_deg_median"] < 1e-9 and out["rot_deg_mean"] == pytest.approx(2.0 / 40)
@@ -106,3 +107,16 @@ def test_two_frames_and_collinear_centres_fall_back():
     line = np.outer(np.linspace(0.0, 1.0, 6), [1.0, 2.0, 0.5])
     out = pose_errors(_viewmats(rots, line), _viewmats(rots, line))
     assert out["gauge"] == "rotation" and max(out["trans_cm"]) < 1e-8
+
+
+def test_orientation_gauge_is_not_tilted_by_centre_drift_on_a_small_circle():
+    """A lighthouse rig: 40 cameras on a 25 cm circle facing outward, the estimate's centres
+    drifted by a random walk of a few cm and its orientations exact. The centre (Umeyama) gauge tilts by about
+    drift / radius and charges degrees to every frame; the orientation gauge charges nothing."""
+    yaw = np.linspace(0, 2 * np.pi, 40, endpoint=False)
+    rots = Rotation.from_euler("y", yaw[:, None]).as_matrix()
+    centres = 0.25 * np.stack([np.sin(yaw), np.zeros_like(yaw), np.cos(yaw)], axis=1)
+    drift = np.cumsum(np.random.default_rng(3).standard_normal((40, 3)) * 0.004, axis=0)  # a random walk
+    gt, est = _viewmats(rots, centres), _viewmats(rots, centres + drift)
+    assert pose_errors(est, gt, gauge="orient")["rot_deg_mean"] < 1e-6
+    assert pose_errors(est, gt, gauge="centres")["rot_deg_mean"] > 1.0

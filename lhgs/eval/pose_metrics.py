@@ -3,9 +3,14 @@
 A reconstruction fixes its world frame (and, from images alone, its scale) only up to a
 similarity, so the estimate is first aligned to the truth:
 
-- **sim3 / se3** (the usual case): Umeyama's least-squares similarity (or, with
+- **orient** (the default): the rotation from the cameras' orientations, the chordal L2 mean
+  of R_gt R_est^T, then the scale and translation by least squares on the centres given that
+  rotation. A lighthouse sweep's centres span a circle of 20-30 cm, so a centre-based
+  (Umeyama) rotation turns by about (centre error / radius): 2.5 cm of drift tilts it by
+  ~6 degrees and charges that to every frame. The orientations fix it to a fraction of a degree.
+- **sim3 / se3** (``gauge="centres"``): Umeyama's least-squares similarity (or, with
   ``with_scale=False``, rigid transform) taking the estimated camera centres onto the
-  true ones over all given frames.
+  true ones over all given frames, the convention of SLAM benchmarks (ATE).
 - **rotation** (fallback): with fewer than 3 frames, or centres that are coincident or
   collinear (a pure-rotation sweep; lighthouse captures come close), the centres cannot
   fix the rotation about their line. The rotation is then the chordal L2 mean of the
@@ -28,7 +33,8 @@ MIN_SPREAD_M = 1e-6
 
 
 def pose_errors(
-    est: np.ndarray, gt: np.ndarray, with_scale: bool = True, min_spread_m: float = MIN_SPREAD_M
+    est: np.ndarray, gt: np.ndarray, with_scale: bool = True, min_spread_m: float = MIN_SPREAD_M,
+    gauge: str = "orient",
 ) -> dict:
     """Per-frame and summary errors of ``est`` against ``gt``, both OpenCV world-to-camera
     [F, 4, 4] in metres.
@@ -44,9 +50,12 @@ def pose_errors(
         raise ValueError(f"est {est.shape} and gt {gt.shape} must both be [F, 4, 4] with F > 0")
     rot_est, c_est = _camera_to_world(est)
     rot_gt, c_gt = _camera_to_world(gt)
-    if len(est) < 3 or min(_second_spread(c_est), _second_spread(c_gt)) < min_spread_m:
+    degenerate = len(est) < 3 or min(_second_spread(c_est), _second_spread(c_gt)) < min_spread_m
+    if degenerate or gauge == "orient":
         rot = _mean_rotation(rot_gt @ np.swapaxes(rot_est, 1, 2))
-        scale, shift, gauge = 1.0, c_gt.mean(0) - rot @ c_est.mean(0), "rotation"
+        scale = _centre_scale(c_est @ rot.T, c_gt) if with_scale and not degenerate else 1.0
+        shift = c_gt.mean(0) - scale * rot @ c_est.mean(0)
+        gauge = "rotation" if degenerate else "orient"
     else:
         scale, rot, shift = umeyama(c_est, c_gt, with_scale)
         gauge = "sim3" if with_scale else "se3"
@@ -79,6 +88,12 @@ def umeyama(src: np.ndarray, dst: np.ndarray, with_scale: bool = True) -> tuple[
     rot = (u * sign) @ vt
     scale = float((d * sign).sum() / (a**2).sum() * len(src)) if with_scale else 1.0
     return scale, rot, mu_dst - scale * rot @ mu_src
+
+
+def _centre_scale(src: np.ndarray, dst: np.ndarray) -> float:
+    """Least-squares scale of centred ``src`` [F, 3] onto centred ``dst`` [F, 3]."""
+    a, b = src - src.mean(0), dst - dst.mean(0)
+    return float((a * b).sum() / max((a * a).sum(), 1e-300))
 
 
 def _camera_to_world(viewmats: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

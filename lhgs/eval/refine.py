@@ -40,7 +40,7 @@ def refine_test_views(model: GaussianModel, cameras: Cameras, images: Tensor, po
                 image = tone(render.raw_image, ids)
                 loss = loss_fn.value(image, images[ids]) * len(ids)
                 loss.backward()
-                total += float(loss)
+                total += float(loss.detach())
             for opt in optims:
                 opt.step()
                 opt.zero_grad()

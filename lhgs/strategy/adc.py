@@ -69,11 +69,15 @@ class ADC:
     absgrad: bool = False
     # Split children keep the parent's combined opacity (gsplat's experimental option).
     revised_opacity: bool = False
+    # Most Gaussians growth may reach (the highest mean gradients grow first); None: no cap, as
+    # 3DGS. The cpu profile sets one: a 2-core CPU cannot step the millions 3DGS grows to.
+    max_gaussians: int | None = None
 
     def validate(self) -> None:
         require_positive(self, "refine_every", "reset_every", "prune_opa", "grow_grad2d", "grow_grad2d_synthetic",
                          "grow_scale3d", "prune_scale3d")
         require_non_negative(self, "refine_start")
+        require_positive(self, "max_gaussians")
         if self.refine_stop < self.refine_start:
             raise ValueError(f"refine_stop = {self.refine_stop}: must be >= refine_start = {self.refine_start}")
         if self.prune_opa >= 0.5:
@@ -134,7 +138,8 @@ class ADC:
     def _grow(self, ctx: StepContext) -> tuple[int, int]:
         """Clone the small and split the large Gaussians with a high mean gradient: (cloned, split)."""
         model, state = ctx.model, ctx.state
-        high = state["grad2d"] / state["count"].clamp_min(1) > self.grad_threshold(state)  # [N]
+        mean_grad = state["grad2d"] / state["count"].clamp_min(1)  # [N]
+        high = _within_budget(mean_grad, mean_grad > self.grad_threshold(state), (self.max_gaussians or 2**62) - len(model))
         small = model.scales.max(dim=-1).values <= self.grow_scale3d * state["scene_scale"]
         clone, split = high & small, high & ~small
         n_clone, n_split = int(clone.sum()), int(split.sum())
@@ -182,3 +187,13 @@ def _meta(ctx: StepContext) -> dict[str, Any]:
         raise ValueError("strategy hooks need ctx.render (the step's render)")
     return ctx.render.meta
 
+
+def _within_budget(score: Tensor, candidates: Tensor, room: int) -> Tensor:
+    """``candidates`` [N] bool reduced to the ``room`` with the highest ``score`` [N] (each grows by one)."""
+    if int(candidates.sum()) <= room:
+        return candidates
+    keep = torch.zeros_like(candidates)
+    if room > 0:
+        ranked = torch.where(candidates, score, torch.full_like(score, -torch.inf))
+        keep[torch.topk(ranked, room).indices] = True
+    return keep

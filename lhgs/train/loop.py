@@ -28,6 +28,7 @@ from lhgs.train.guard import check_finite
 from lhgs.train.progress import Progress
 from lhgs.train.render_views import render_views
 from lhgs.train.scene_data import SceneData, load_scene, scene_scale
+from lhgs.train.stopwatch import Stopwatch
 from lhgs.eval.image_metrics import psnr
 
 
@@ -46,6 +47,8 @@ class Trained:
     init_stats: dict = field(default_factory=dict)
     init_cache_hit: bool = False
     steps_done: int = 0
+    stage_s: dict = field(default_factory=dict)  # seconds per step stage, summed over the run
+    strategy_state: dict = field(default_factory=dict)
 
 
 # Called at curve points with (step, train_s, trained-so-far); its time is not training time.
@@ -78,11 +81,14 @@ def train(capture: Capture, cfg: TrainConfig, on_curve: CurveHook | None = None,
     state = strategy.initialize_state(scale)
     state["synthetic"] = scene.synthetic
     clock = Clock(cfg.steps)
-    trained = Trained(model, pose, tone, scene, modules, needs, 0.0, init_s, init.stats, hit)
+    trained = Trained(model, pose, tone, scene, modules, needs, 0.0, init_s, init.stats, hit, strategy_state=state)
+    watch = Stopwatch()
+    trained.stage_s = watch.seconds
     cams = train_views.cameras
     order = torch.empty(0, dtype=torch.long)
     train_s, tick = 0.0, time.perf_counter()
     for step in range(cfg.steps):
+        watch.restart()
         if len(model) == 0:
             break  # every Gaussian was pruned: a defined outcome, reported by the caller
         if len(order) == 0:  # a new epoch: every training view once, in random order (3DGS)
@@ -93,27 +99,32 @@ def train(capture: Capture, cfg: TrainConfig, on_curve: CurveHook | None = None,
         render = render_views(model, viewmats, cams.Ks[ids], cams.width, cams.height, modules.backend,
                               model.active_sh_degree(clock.paper(step)), needs, strategy.absgrad)
         render.image = tone(render.raw_image, ids)
+        watch.lap("render")
         ctx = StepContext(step, clock, model, ids, type(cams)(viewmats, cams.Ks[ids], cams.width, cams.height), cams,
                           train_views.images[ids], render, _priors(train_views, ids), state, generator)
         strategy.step_pre_backward(ctx)
         ctx.losses = {name: term.weight * term.loss(ctx) for name, term in modules.regularizers.items() if term.weight}
         loss = sum(ctx.losses.values())
         check_finite(step, {f"loss.{k}": v for k, v in ctx.losses.items()})
+        watch.lap("loss")
         loss.backward()
+        watch.lap("backward")
         model.step()
         for opt in aux_optims:
             opt.step()
+        watch.lap("optimizer")
         strategy.step_post_backward(ctx)
         model.zero_grad()
         for opt in aux_optims:
             opt.zero_grad()
+        watch.lap("strategy")
         if (step + 1) % cfg.log_every == 0 or step + 1 == cfg.steps:
             check_finite(step, {f"params.{k}": v for k, v in model.params.items()})
         now = time.perf_counter()
         train_s += now - tick
         trained.train_s, trained.steps_done = train_s, step + 1
         if progress is not None:
-            progress.update(step, float(loss), psnr(render.image.detach()[0], ctx.target[0]), len(model), train_s)
+            progress.update(step, float(loss.detach()), psnr(render.image.detach()[0], ctx.target[0]), len(model), train_s)
         if on_curve is not None and (clock.every(step + 1, cfg.eval.curve_every) or step + 1 == cfg.steps):
             with torch.no_grad():
                 on_curve(step + 1, train_s, trained)

@@ -8,6 +8,9 @@ from torch import Tensor
 from lhgs.model.gaussians import GaussianModel
 from lhgs.regularizer.base import Needs
 from lhgs.render.backend_config import RendererConfig
+from lhgs.render.backends import resolve_backend
+from lhgs.render.normals import camera_centres
+from lhgs.render.sh_fused import sh_colors
 from lhgs.train.context import Render
 
 
@@ -15,13 +18,20 @@ def render_views(model: GaussianModel, viewmats: Tensor, Ks: Tensor, width: int,
                  backend: RendererConfig, sh_degree: int, needs: Needs = Needs(), absgrad: bool = False) -> Render:
     """Render C views (``viewmats`` [C, 4, 4] OpenCV world-to-camera, ``Ks`` [C, 3, 3]) on black.
 
-    The returned ``image`` is the raw render; the trainer applies the tone module to it.
+    On the compiled CPU backend the SH colours come from the fused kernel (``sh_fused``); the
+    other backends evaluate SH inside the renderer, so the torch backend stays the reference for
+    both. The returned ``image`` is the raw render; the trainer applies the tone module to it.
     """
-    colors, alphas, meta = backend.render(
-        model.means, model.quats, model.scales, model.opacities, model.colors, viewmats, Ks, width, height,
-        sh_degree=sh_degree, render_mode="RGB+ED" if needs.depth else "RGB", absgrad=absgrad,
+    if resolve_backend(backend.backend, model.means.device) == "cpu":
+        colors = sh_colors(model.params["sh0"], model.params["shN"], sh_degree, model.means, camera_centres(viewmats))
+        degree = None  # [C, N, 3] plain colours
+    else:
+        colors, degree = model.colors, sh_degree
+    out, alphas, meta = backend.render(
+        model.means, model.quats, model.scales, model.opacities, colors, viewmats, Ks, width, height,
+        sh_degree=degree, render_mode="RGB+ED" if needs.depth else "RGB", absgrad=absgrad,
         render_normals=needs.normals,
     )
-    image = colors[..., :3]  # [C, H, W, 3]
-    depth = colors[..., 3:4] if needs.depth else None  # [C, H, W, 1] metres
+    image = out[..., :3]  # [C, H, W, 3]
+    depth = out[..., 3:4] if needs.depth else None  # [C, H, W, 1] metres
     return Render(image=image, raw_image=image, alphas=alphas, depth=depth, normals=meta.get("normals"), meta=meta)

@@ -137,6 +137,8 @@ def _evaluate(capture: Capture, cfg: TrainConfig, trained: Trained, rundir: RunD
         "ttr_final_loss": ttr_loss[-1] if ttr_loss else None,
         "peak_mem_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
         "all_pruned": len(model) == 0,
+        "stage_s": dict(trained.stage_s),
+        "n_resets": trained.strategy_state.get("n_resets", 0),
     })
     return out
 
