@@ -20,9 +20,19 @@ $(VENV)/.installed: pyproject.toml
 	$(BIN)/pip install -q --no-deps gsplat==1.5.3
 	touch $@
 
+SCENES := playroom bedroom primary_bedroom living_room studio
+METHODS := lighthousegs 3dgs
+DEMO_RUNS := runs/demo
+
+# The main job on the built-in data: the five rooms, both methods under the smoke profile,
+# ending in a per-scene table (runs/demo/summary.md). `--profile cpu` gives the real comparison.
 demo: setup
 	$(BIN)/lhgs synth all --out $(DATA)
 	$(BIN)/lhgs validate $(DATA)/*
+	for s in $(SCENES); do for m in $(METHODS); do \
+	  $(BIN)/lhgs train $(DATA)/$$s --method $$m --profile smoke --out $(DEMO_RUNS)/$$m/$$s || exit 1; \
+	done; done
+	$(BIN)/lhgs summary $(DEMO_RUNS) --out $(DEMO_RUNS)/summary.md
 
 test: setup
 	$(BIN)/python -m pytest -q

@@ -16,6 +16,7 @@ COMMANDS = {
     "validate": "lhgs.cli.validate",
     "init": "lhgs.cli.init",
     "train": "lhgs.cli.train",
+    "summary": "lhgs.cli.summary",
 }
 
 # Exit code for bad input (a capture or config that violates its format).

@@ -23,6 +23,7 @@ from lhgs.init.gaussians import GaussianInitConfig
 from lhgs.model.gaussians import OptimConfig
 from lhgs.pose.residual import ResidualPose
 from lhgs.registry import build_config
+from lhgs.registry import get as get_entry
 from lhgs.tone.affine import AffineTone
 
 SLOT_TABLES = ("init", "strategy", "pose", "tone", "backend")
@@ -107,7 +108,7 @@ def build_modules(cfg: TrainConfig, source: str = "<config>") -> Modules:
     for name, table in _table(cfg.regularizer, "regularizer", source).items():
         if "name" in _table(table, f"regularizer.{name}", source):
             raise ConfigError(source, f"regularizer.{name}.name", "terms are named by their key")
-        terms[name] = build_config("regularizer", {"name": name, **table}, source)
+        terms[name] = from_dict(get_entry("regularizer", name), table, source, prefix=f"regularizer.{name}.")
     return Modules(regularizers=terms, **slots)
 
 
@@ -135,7 +136,14 @@ def load_train_config(method: str, profile: str | None = None, overrides: list[s
         data = deep_merge(data, parse_override(item))
     if overrides:
         sources.append("--set")
-    return from_dict(TrainConfig, data, source=" + ".join(sources))
+    source = " + ".join(sources)
+    try:
+        return from_dict(TrainConfig, data, source=source)
+    except ConfigError as err:
+        if err.source != "<config>":
+            raise
+        # A slot table fails inside TrainConfig.validate, which cannot know the files.
+        raise ConfigError(source, err.key, err.problem) from None
 
 
 def parse_override(item: str) -> dict[str, Any]:

@@ -21,6 +21,7 @@ from lhgs.init.cache import load_or_run
 from lhgs.init.gaussians import init_gaussians
 from lhgs.model.gaussians import GaussianModel
 from lhgs.regularizer.base import Needs
+from lhgs.render.validation import RenderInputError
 from lhgs.train.clock import Clock
 from lhgs.train.config import Modules, TrainConfig, build_modules
 from lhgs.train.context import StepContext
@@ -96,8 +97,13 @@ def train(capture: Capture, cfg: TrainConfig, on_curve: CurveHook | None = None,
         ids, order = order[:1], order[1:]
         model.set_means_lr(clock.progress(step))
         viewmats = pose(cams.viewmats[ids], ids)
-        render = render_views(model, viewmats, cams.Ks[ids], cams.width, cams.height, modules.backend,
-                              model.active_sh_degree(clock.paper(step)), needs, strategy.absgrad)
+        try:
+            render = render_views(model, viewmats, cams.Ks[ids], cams.width, cams.height, modules.backend,
+                                  model.active_sh_degree(clock.paper(step)), needs, strategy.absgrad)
+        except RenderInputError:
+            # The renderer refuses non-finite inputs before any loss exists: name the step too.
+            check_finite(step, _render_inputs(model, viewmats))
+            raise
         render.image = tone(render.raw_image, ids)
         watch.lap("render")
         ctx = StepContext(step, clock, model, ids, type(cams)(viewmats, cams.Ks[ids], cams.width, cams.height), cams,
@@ -130,6 +136,12 @@ def train(capture: Capture, cfg: TrainConfig, on_curve: CurveHook | None = None,
                 on_curve(step + 1, train_s, trained)
         tick = time.perf_counter()
     return trained
+
+
+def _render_inputs(model: GaussianModel, viewmats: torch.Tensor) -> dict[str, torch.Tensor]:
+    """The tensors a step hands the renderer, activated (a finite log-scale can overflow)."""
+    return {"viewmats": viewmats, "means": model.means, "quats": model.quats, "scales": model.scales,
+            "opacities": model.opacities, "sh0": model.params["sh0"], "shN": model.params["shN"]}
 
 
 def _priors(views, ids):

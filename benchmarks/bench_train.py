@@ -1,0 +1,79 @@
+"""Training-step benchmark: one full step (render, losses, backward, optimizers, strategy) at
+160x120 on the same Gaussians, against the renderer's own forward+backward, and the same step
+on the torch backend, side by side in one session.
+
+    pytest benchmarks/bench_train.py --benchmark-only
+
+The capture is the built-in playroom at 160x120 (generated into a temporary folder); the
+Gaussians are its plane scaffold downsampled to ``N_GAUSSIANS``; growth is capped there so the
+count stays fixed while the strategy still runs. Each benchmark round is ``STEPS`` steps of the
+real loop (``lhgs.train.loop.train``); its per-stage seconds come from the loop's stopwatch.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import pytest
+import torch
+
+from lhgs.data.capture import Capture
+from lhgs.init.cache import load_or_run
+from lhgs.init.gaussians import init_gaussians
+from lhgs.model.gaussians import GaussianModel
+from lhgs.synth import SynthConfig, generate
+from lhgs.train.config import build_modules, load_train_config
+from lhgs.train.loop import train
+from lhgs.train.render_views import render_views
+from lhgs.train.scene_data import load_scene, scene_scale
+
+N_GAUSSIANS = 50_000
+STEPS = 40
+
+
+@pytest.fixture(scope="module")
+def capture(tmp_path_factory):
+    root = generate("playroom", tmp_path_factory.mktemp("bench_train"), dataclasses.replace(SynthConfig(), frames=48))
+    return Capture.load(root)
+
+
+def _config(method: str, backend: str, steps: int):
+    return load_train_config(method, "cpu", [
+        f"steps={steps}", f"init.target_points={N_GAUSSIANS}", f"strategy.max_gaussians={N_GAUSSIANS}",
+        f"backend.name=\"{backend}\"", "log_every=1000000",
+    ])
+
+
+@pytest.mark.parametrize("method", ["3dgs", "lighthousegs"])
+def test_full_step_cpu(benchmark, capture, method):
+    cfg = _config(method, "cpu", STEPS)
+    trained = benchmark.pedantic(lambda: train(capture, cfg), rounds=3, iterations=1)
+    benchmark.extra_info.update({f"{k}_ms_per_step": 1000 * v / STEPS for k, v in trained.stage_s.items()})
+    benchmark.extra_info["ms_per_step"] = 1000 * trained.train_s / STEPS
+    benchmark.extra_info["n_gaussians"] = len(trained.model)
+
+
+def test_full_step_torch(benchmark, capture):
+    steps = 3  # the torch twin takes seconds per step at 50k
+    cfg = _config("3dgs", "torch", steps)
+    trained = benchmark.pedantic(lambda: train(capture, cfg), rounds=1, iterations=1)
+    benchmark.extra_info["ms_per_step"] = 1000 * trained.train_s / steps
+
+
+def test_renderer_fwd_bwd(benchmark, capture):
+    """The renderer alone on the same Gaussians (fused SH, raster, backward of a sum)."""
+    cfg = _config("3dgs", "cpu", 1)
+    modules = build_modules(cfg)
+    scene = load_scene(capture, 160, modules.regularizers["photometric"].needs())
+    init, _ = load_or_run(capture, modules.init)
+    model = GaussianModel.from_params(init_gaussians(init.points, cfg.gaussians), cfg.optim,
+                                      scene_scale(scene.train.cameras.viewmats))
+    cams = scene.train.cameras
+
+    def step():
+        render = render_views(model, cams.viewmats[:1], cams.Ks[:1], cams.width, cams.height, modules.backend, 3)
+        render.image.sum().backward()
+        model.zero_grad()
+
+    benchmark.pedantic(step, rounds=20, iterations=1, warmup_rounds=2)
+    benchmark.extra_info["n_gaussians"] = len(model)
