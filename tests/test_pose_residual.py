@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 
+import pytest
 import torch
 
 from lhgs.init.gaussians import GaussianParams, rgb_to_sh
@@ -14,8 +15,21 @@ from lhgs.registry import build_config
 from lhgs.render.covariance import quat_to_rotmat
 from lhgs.train.render_views import render_views
 
-W, H, FOCAL_PX = 64, 48, 60.0
+# A wide view (94 deg across, a phone's ultra-wide): the perspective of the slanted planes
+# separates turns from shifts. At 56 deg (60 px) 200 steps still left 30 % of the shift.
+W, H, FOCAL_PX = 64, 48, 30.0
 CPU = build_config("backend", {"name": "cpu"})
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _one_thread():
+    # With the other core busy (long jobs beside the tests), two OpenMP threads wait on each
+    # other in every parallel region: one thread ran these renders 6-20x faster. Results match
+    # across thread counts (checked on a run's metrics).
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
 
 
 def textured_scene(seed: int = 0) -> GaussianModel:
@@ -35,7 +49,9 @@ def textured_scene(seed: int = 0) -> GaussianModel:
         torch.stack([-1.2 * ones, v, depth], 1), torch.stack([1.2 * ones, v, depth], 1),  # side walls
         torch.stack([1.2 * v, ones, depth], 1), torch.stack([1.2 * v, -ones, depth], 1),  # floor, ceiling
     ]
-    means = torch.cat(planes)
+    # Jittered off the grid: Gaussians at exactly equal depths would swap their blending order
+    # at a tiny turn, a jump in the image that no gradient sees.
+    means = torch.cat(planes) + 0.02 * torch.randn(5 * len(u), 3, generator=g)
     n = len(means)
     freqs = 2 * math.pi * (1.0 + torch.rand(3, 3, generator=g))  # [channel, xyz] rad/m
     phases = 2 * math.pi * torch.rand(3, generator=g)
@@ -83,7 +99,7 @@ def test_identity_at_start_gives_the_input_viewmats():
 
 def test_known_pose_offset_is_recovered():
     model = textured_scene()
-    true = camera_delta([0.0, 1.0, 0.0], 5.0, [0.05, 0.0, 0.0])[None]  # [1, 4, 4]
+    true = camera_delta([0.2, 1.0, 0.1], 5.0, [0.05, -0.02, 0.03])[None]  # [1, 4, 4], no axis-aligned tilt
     with torch.no_grad():
         target = render(model, true)
     offset = camera_delta([0.4, 1.0, 0.2], 1.0, [0.015, -0.01, 0.008])  # ~1 deg, ~2 cm
@@ -94,7 +110,7 @@ def test_known_pose_offset_is_recovered():
         p.requires_grad_(False)
     cfg = ResidualPose(hold_first=False)
     residual = cfg.build(1)
-    steps = 250
+    steps = 150
     opt = cfg.optimizer(residual, steps)
     ids = torch.tensor([0])
     for _ in range(steps):

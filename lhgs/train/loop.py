@@ -125,7 +125,7 @@ def train(capture: Capture, cfg: TrainConfig, on_curve: CurveHook | None = None,
             opt.zero_grad()
         watch.lap("strategy")
         if (step + 1) % cfg.log_every == 0 or step + 1 == cfg.steps:
-            check_finite(step, {f"params.{k}": v for k, v in model.params.items()})
+            check_finite(step, {**{f"params.{k}": v for k, v in model.params.items()}, **_render_inputs(model)})
         now = time.perf_counter()
         train_s += now - tick
         trained.train_s, trained.steps_done = train_s, step + 1
@@ -133,15 +133,20 @@ def train(capture: Capture, cfg: TrainConfig, on_curve: CurveHook | None = None,
             progress.update(step, float(loss.detach()), psnr(render.image.detach()[0], ctx.target[0]), len(model), train_s)
         if on_curve is not None and (clock.every(step + 1, cfg.eval.curve_every) or step + 1 == cfg.steps):
             with torch.no_grad():
-                on_curve(step + 1, train_s, trained)
+                try:
+                    on_curve(step + 1, train_s, trained)
+                except RenderInputError:
+                    check_finite(step, _render_inputs(model))
+                    raise
         tick = time.perf_counter()
     return trained
 
 
-def _render_inputs(model: GaussianModel, viewmats: torch.Tensor) -> dict[str, torch.Tensor]:
-    """The tensors a step hands the renderer, activated (a finite log-scale can overflow)."""
-    return {"viewmats": viewmats, "means": model.means, "quats": model.quats, "scales": model.scales,
-            "opacities": model.opacities, "sh0": model.params["sh0"], "shN": model.params["shN"]}
+def _render_inputs(model: GaussianModel, viewmats: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
+    """The tensors a render takes, activated (a finite log-scale can overflow to an infinite scale)."""
+    out = {"viewmats": viewmats} if viewmats is not None else {}
+    return {**out, "means": model.means, "quats": model.quats, "scales": model.scales, "opacities": model.opacities,
+            "sh0": model.params["sh0"], "shN": model.params["shN"]}
 
 
 def _priors(views, ids):
