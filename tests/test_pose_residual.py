@@ -14,22 +14,12 @@ from lhgs.pose.residual import PoseResidual, ResidualPose
 from lhgs.registry import build_config
 from lhgs.render.covariance import quat_to_rotmat
 from lhgs.train.render_views import render_views
+from tests.train_scenes import one_thread  # noqa: F401  (module-wide autouse fixtures)
 
 # A wide view (94 deg across, a phone's ultra-wide): the perspective of the slanted planes
 # separates turns from shifts. At 56 deg (60 px) 200 steps still left 30 % of the shift.
 W, H, FOCAL_PX = 64, 48, 30.0
 CPU = build_config("backend", {"name": "cpu"})
-
-
-@pytest.fixture(scope="module", autouse=True)
-def _one_thread():
-    # With the other core busy (long jobs beside the tests), two OpenMP threads wait on each
-    # other in every parallel region: one thread ran these renders 6-20x faster. Results match
-    # across thread counts (checked on a run's metrics).
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
 
 
 def textured_scene(seed: int = 0) -> GaussianModel:

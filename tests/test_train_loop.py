@@ -24,29 +24,11 @@ from lhgs.train.loop import train
 from lhgs.train.run import run
 from lhgs.train.render_views import render_views
 from lhgs.train.scene_data import load_scene, scene_scale
+from tests.train_scenes import one_thread, cache_env  # noqa: F401  (module-wide autouse fixtures)
 from tests.train_scenes import smoke_capture
 
 # Smoke profile, a 3k-point scaffold, the compiled CPU kernel: a step takes milliseconds.
 BASE = ["init.target_points=3000", "backend.name=cpu"]
-
-
-@pytest.fixture(scope="module", autouse=True)
-def _one_thread():
-    # With the other core busy (long jobs beside the tests), two OpenMP threads wait on each
-    # other in every parallel region: one thread ran these renders 6-20x faster. Results match
-    # across thread counts (checked on a run's metrics).
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
-
-
-@pytest.fixture(scope="module", autouse=True)
-def _cache_env(tmp_path_factory):
-    # One init cache for the module's runs, outside the repository.
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("LHGS_CACHE_DIR", str(tmp_path_factory.mktemp("cache")))
-        yield
 
 
 @pytest.fixture(scope="module")

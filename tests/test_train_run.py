@@ -20,30 +20,12 @@ from lhgs.train.config import TrainConfig, load_train_config, resolved
 from lhgs.train.guard import NonFiniteError
 from lhgs.train.loop import train
 from lhgs.train.run import run
+from tests.train_scenes import one_thread, cache_env  # noqa: F401  (module-wide autouse fixtures)
 from tests.train_scenes import smoke_capture
 
 # LighthouseGS (pose and tone corrections, every regularizer) on the smoke profile, shortened:
 # 10 steps give the 5 curve points of the profile's curve_every; 3 test-time refinement steps.
 OVERRIDES = ["steps=10", "init.target_points=3000", "backend.name=cpu", "eval.ttr_steps=3"]
-
-
-@pytest.fixture(scope="module", autouse=True)
-def _one_thread():
-    # With the other core busy (long jobs beside the tests), two OpenMP threads wait on each
-    # other in every parallel region: one thread ran these renders 6-20x faster. Results match
-    # across thread counts (checked on a run's metrics).
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
-
-
-@pytest.fixture(scope="module", autouse=True)
-def _cache_env(tmp_path_factory):
-    # One init cache for the module's runs, outside the repository.
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("LHGS_CACHE_DIR", str(tmp_path_factory.mktemp("cache")))
-        yield
 
 
 @pytest.fixture(scope="module")
