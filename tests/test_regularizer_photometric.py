@@ -8,7 +8,8 @@ import torch
 
 from lhgs.errors import ConfigError
 from lhgs.registry import build_config
-from lhgs.regularizer.photometric import SSIM_C1, Photometric, ssim_map
+from lhgs.eval.ssim import SSIM_C1, ssim_map
+from lhgs.regularizer.photometric import SSIM_EPS, Photometric
 from lhgs.train.context import Render, StepContext
 
 
@@ -51,7 +52,7 @@ def test_fast_ssim_equals_kornia(shape):
     g = torch.Generator().manual_seed(2)
     x = torch.rand(shape, generator=g).requires_grad_(True)
     y = (0.7 * x.detach() + 0.3 * torch.rand(shape, generator=g)).requires_grad_(True)
-    ours, ref = ssim_map(x, y), kornia.metrics.ssim(x, y, 11)
+    ours, ref = ssim_map(x, y, eps=SSIM_EPS), kornia.metrics.ssim(x, y, 11)
     torch.testing.assert_close(ours, ref, rtol=0, atol=2e-5)
     assert (ours.mean() - ref.mean()).abs().item() < 1e-5
     ours_grads = torch.autograd.grad(ours.mean(), (x, y))

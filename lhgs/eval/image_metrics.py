@@ -14,17 +14,13 @@ import math
 import numpy as np
 import torch
 
+from lhgs.eval.ssim import SSIM_RADIUS_PX, SSIM_WINDOW, ssim_map
+
 # Floor of the MSE in PSNR: identical images score 100 dB instead of inf, which tables,
 # means and JSON cannot hold. Real renders at 8 bits stay far below (quantisation alone
 # costs about 59 dB).
 MSE_FLOOR = 1e-10
 
-# Wang et al.'s constants, as scikit-image's defaults.
-K1, K2 = 0.01, 0.03
-# Gaussian window: sigma 1.5 px, truncated at 3.5 sigma as scikit-image does, which
-# gives 11 taps (radius 5).
-SIGMA_PX = 1.5
-RADIUS_PX = int(3.5 * SIGMA_PX + 0.5)
 
 
 def psnr(pred, gt) -> float:
@@ -53,47 +49,16 @@ def ssim(pred, gt, sample_covariance: bool = False) -> float:
     higher at 160x120 on noisy smooth images (the zero padding agrees in both images).
     """
     a, b = _pair(pred, gt)
-    if a.ndim != 3 or min(a.shape[:2]) < 2 * RADIUS_PX + 1:
+    if a.ndim != 3 or min(a.shape[:2]) < SSIM_WINDOW:
         raise ValueError(f"ssim needs images [H, W, C] of at least 11x11 px, got {tuple(a.shape)}")
     x = a.permute(2, 0, 1)[None]  # [1, C, H, W]
     y = b.permute(2, 0, 1)[None]
-    stats = _gaussian_blur_valid(torch.cat([x, y, x * x, y * y, x * y], dim=1))
-    mx, my, mxx, myy, mxy = stats.chunk(5, dim=1)  # each [1, C, H - 10, W - 10]
-    cov_norm = 1.0
-    if sample_covariance:
-        taps = (2 * RADIUS_PX + 1) ** 2
-        cov_norm = taps / (taps - 1)
-    vx = cov_norm * (mxx - mx * mx)
-    vy = cov_norm * (myy - my * my)
-    vxy = cov_norm * (mxy - mx * my)
-    c1, c2 = K1**2, K2**2  # data range 1
-    s = (2 * mx * my + c1) * (2 * vxy + c2) / ((mx * mx + my * my + c1) * (vx + vy + c2))
+    cov_norm = SSIM_WINDOW**2 / (SSIM_WINDOW**2 - 1) if sample_covariance else 1.0
+    r = SSIM_RADIUS_PX  # the border where the window would leave the image
+    s = ssim_map(x, y, cov_norm=cov_norm)[..., r:-r, r:-r]
     # scikit-image averages each channel's map, then the channels: the same as one mean
     # because every channel's map has the same size.
     return float(s.mean().item())
-
-
-def _gaussian_blur_valid(images: torch.Tensor) -> torch.Tensor:
-    """Separable Gaussian filter without padding: [1, K, H, W] -> [1, K, H - 10, W - 10].
-
-    Each 1-D pass is a product with a banded matrix: on CPU in float64 that is several
-    times faster than a grouped convolution.
-    """
-    h, w = images.shape[-2:]
-    return _band(h, images).T @ images @ _band(w, images)
-
-
-def _band(n: int, like: torch.Tensor) -> torch.Tensor:
-    """[n, n - 10] matrix whose column j holds the normalised 11-tap Gaussian at rows j..j+10."""
-    taps = torch.arange(-RADIUS_PX, RADIUS_PX + 1, dtype=like.dtype, device=like.device)
-    kernel = torch.exp(-0.5 * (taps / SIGMA_PX) ** 2)
-    kernel = kernel / kernel.sum()
-    m = n - 2 * RADIUS_PX
-    band = torch.zeros(n, m, dtype=like.dtype, device=like.device)
-    cols = torch.arange(m, device=like.device)
-    for i, k in enumerate(kernel):
-        band[cols + i, cols] = k
-    return band
 
 
 def _pair(pred, gt) -> tuple[torch.Tensor, torch.Tensor]:
