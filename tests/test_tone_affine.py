@@ -41,7 +41,7 @@ def test_known_gain_and_bias_are_recovered():
     # The default gain lr (5e-3 on the log gain) needs ~60 steps to reach log 1.3; the rest lets
     # the decayed rates settle.
     fit(module, image, target, ids, 600, AffineTone(hold_first=False))
-    torch.testing.assert_close(module.gains(ids).detach(), gain, atol=2e-3, rtol=0)
+    torch.testing.assert_close(module.gain_bias(ids)[0].detach(), gain, atol=2e-3, rtol=0)
     torch.testing.assert_close(module.biases.detach(), bias, atol=2e-3, rtol=0)
     rows = module.rows()
     torch.testing.assert_close(torch.exp(rows["log_gains"]), gain, atol=2e-3, rtol=0)
@@ -51,15 +51,15 @@ def test_gains_stay_positive():
     module = ToneAffine(2, hold_first=False)
     with torch.no_grad():
         module.log_gains.fill_(-80.0)  # a gain of ~2e-35: still a positive float32
-    assert torch.all(module.gains(torch.arange(2)) > 0)
+    assert torch.all(module.gain_bias(torch.arange(2))[0] > 0)
     with torch.no_grad():
         module.log_gains.fill_(-1e4)  # underflows to 0, and never below
-    assert torch.all(module.gains(torch.arange(2)) >= 0)
+    assert torch.all(module.gain_bias(torch.arange(2))[0] >= 0)
     # A target that only a negative gain could reach drives the gain towards 0, not past it.
     module = ToneAffine(1, hold_first=False)
     image = renders(1)
     fit(module, image, -image, torch.arange(1), 200, AffineTone(hold_first=False, gain_lr=0.5, bias_lr=1e-6))
-    gains = module.gains(torch.arange(1))
+    gains = module.gain_bias(torch.arange(1))[0]
     assert torch.all(gains > 0) and torch.all(gains < 0.05)
 
 

@@ -16,15 +16,26 @@ from pathlib import Path
 import cv2
 import numpy as np
 import torch
+from torch import Tensor
 
 from lhgs.model.gaussians import GaussianModel
 from lhgs.regularizer.base import Needs
 from lhgs.render.backend_config import RendererConfig
 from lhgs.run.atomic import write_json_atomic
-from lhgs.train.context import Cameras
+from lhgs.train.context import Cameras, Render
 from lhgs.train.render_views import render_views
 
 VIEWS = "views.json"
+
+
+def render_view(model: GaussianModel, cameras: Cameras, k: int, pose: torch.nn.Module, tone: torch.nn.Module,
+                backend: RendererConfig, sh_degree: int, needs: Needs = Needs()) -> tuple[Tensor, Tensor, Render]:
+    """View ``k`` of ``cameras`` through its corrections: (image [H, W, 3] clamped to [0, 1],
+    corrected world-to-camera [4, 4], the render)."""
+    ids = torch.tensor([k])
+    viewmat = pose(cameras.viewmats[ids], ids)
+    render = render_views(model, viewmat, cameras.Ks[ids], cameras.width, cameras.height, backend, sh_degree, needs)
+    return tone(render.raw_image, ids)[0].clamp(0, 1), viewmat[0], render
 
 
 def write_predictions(folder: Path, frame_ids: list[int], model: GaussianModel, cameras: Cameras,
@@ -33,23 +44,18 @@ def write_predictions(folder: Path, frame_ids: list[int], model: GaussianModel, 
     (folder / "images").mkdir(parents=True, exist_ok=True)
     (folder / "depth").mkdir(parents=True, exist_ok=True)
     views = []
-    tone_rows = tone.rows()
     with torch.no_grad():
+        gains, biases = tone.gain_bias(torch.arange(len(frame_ids)))
         for k, frame in enumerate(frame_ids):
-            ids = torch.tensor([k])
-            viewmat = pose(cameras.viewmats[ids], ids)
-            render = render_views(model, viewmat, cameras.Ks[ids], cameras.width, cameras.height, backend, sh_degree,
-                                  Needs(depth=True))
-            image = tone(render.raw_image, ids)[0].clamp(0, 1).numpy()
+            image, viewmat, render = render_view(model, cameras, k, pose, tone, backend, sh_degree, Needs(depth=True))
             depth = (render.depth[0, ..., 0] * (render.alphas[0, ..., 0] > 1e-3)).numpy().astype(np.float32)
             name = f"{frame:04d}"
-            cv2.imwrite(str(folder / "images" / f"{name}.png"), np.round(image[..., ::-1] * 255).astype(np.uint8))
+            cv2.imwrite(str(folder / "images" / f"{name}.png"), np.round(image.numpy()[..., ::-1] * 255).astype(np.uint8))
             np.save(folder / "depth" / f"{name}.npy", depth)
             views.append({
                 "frame": frame, "image": f"images/{name}.png", "depth": f"depth/{name}.npy",
-                "viewmat": viewmat[0].tolist(), "width": cameras.width, "height": cameras.height,
-                "gain": torch.exp(tone_rows["log_gains"][k]).tolist() if "log_gains" in tone_rows else [1.0] * 3,
-                "bias": tone_rows["biases"][k].tolist() if "biases" in tone_rows else [0.0] * 3,
+                "viewmat": viewmat.tolist(), "width": cameras.width, "height": cameras.height,
+                "gain": gains[k].tolist(), "bias": biases[k].tolist(),
             })
     write_json_atomic(folder / VIEWS, {"views": views})
     return folder

@@ -25,6 +25,7 @@ from lhgs.eval.lpips import Unavailable
 from lhgs.eval.pose_metrics import pose_errors
 from lhgs.eval.predictions import read_views
 from lhgs.eval.tone_metrics import tone_errors
+from lhgs.train.scene_data import resize
 
 
 def score_views(capture: Capture, folder: Path, lpips_model: Any) -> dict[str, Any]:
@@ -34,7 +35,7 @@ def score_views(capture: Capture, folder: Path, lpips_model: Any) -> dict[str, A
     for view in views:
         size = (view["width"], view["height"])
         pred = cv2.imread(str(folder / view["image"]), cv2.IMREAD_COLOR)[..., ::-1].astype(np.float32) / 255.0
-        gt = _resize(capture.image(view["frame"]), size, cv2.INTER_AREA)
+        gt = resize(capture.image(view["frame"]), size, cv2.INTER_AREA)
         per_view["frame"].append(view["frame"])
         per_view["psnr"].append(psnr(pred, gt))
         per_view["ssim"].append(ssim(pred, gt))
@@ -44,7 +45,7 @@ def score_views(capture: Capture, folder: Path, lpips_model: Any) -> dict[str, A
                 per_view["lpips"].append(float(lpips_model(*as_batch)))
         gt_depth = capture.gt_depth(view["frame"])
         if gt_depth is not None:
-            per_view["depth_abs_rel"].append(abs_rel(np.load(folder / view["depth"]), _resize(gt_depth, size, cv2.INTER_NEAREST)))
+            per_view["depth_abs_rel"].append(abs_rel(np.load(folder / view["depth"]), resize(gt_depth, size, cv2.INTER_NEAREST)))
     out: dict[str, Any] = {"per_view": per_view}
     for name in ("psnr", "ssim", "lpips", "depth_abs_rel"):
         values = [v for v in per_view[name] if v is not None]
@@ -76,9 +77,3 @@ def score_tone(capture: Capture, frames: list[int], gains: list, biases: list) -
 
 def read_json(path: Path) -> dict:
     return json.loads(path.read_text())
-
-
-def _resize(arr: np.ndarray, size: tuple[int, int], interpolation: int) -> np.ndarray:
-    if (arr.shape[1], arr.shape[0]) == size:
-        return arr
-    return cv2.resize(arr, size, interpolation=interpolation)

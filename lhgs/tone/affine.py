@@ -60,8 +60,10 @@ class ToneAffine(nn.Module):
             free[0] = 0.0
         self.register_buffer("free", free)
 
-    def gains(self, frame_ids: Tensor) -> Tensor:  # [C, 3]
-        return torch.exp(self.log_gains[frame_ids] * self.free[frame_ids])
+    def gain_bias(self, frame_ids: Tensor) -> tuple[Tensor, Tensor]:
+        """Effective gains [C, 3] (positive) and biases [C, 3] (display units) of frames ``frame_ids`` [C]."""
+        free = self.free[frame_ids]
+        return torch.exp(self.log_gains[frame_ids] * free), self.biases[frame_ids] * free
 
     def rows(self) -> dict[str, Tensor]:
         """Effective per-frame values (held frames at identity), for interpolation to other frames."""
@@ -74,6 +76,5 @@ class ToneAffine(nn.Module):
 
     def forward(self, image: Tensor, frame_ids: Tensor) -> Tensor:
         """Corrected [C, H, W, 3] of renders ``image`` [C, H, W, 3] of frames ``frame_ids`` [C]."""
-        gain = self.gains(frame_ids)[:, None, None, :]
-        bias = (self.biases[frame_ids] * self.free[frame_ids])[:, None, None, :]
-        return image * gain + bias
+        gain, bias = self.gain_bias(frame_ids)
+        return image * gain[:, None, None, :] + bias[:, None, None, :]

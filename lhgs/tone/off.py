@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import torch
 from torch import Tensor, nn
 
 from lhgs.registry import register
@@ -22,6 +23,10 @@ class NoTone:
 class IdentityTone(nn.Module):
     def rows(self) -> dict[str, Tensor]:
         return {}
+
+    def gain_bias(self, frame_ids: Tensor) -> tuple[Tensor, Tensor]:
+        """Unit gains and zero biases [C, 3]."""
+        return torch.ones(len(frame_ids), 3), torch.zeros(len(frame_ids), 3)
 
     def forward(self, image: Tensor, frame_ids: Tensor) -> Tensor:
         return image

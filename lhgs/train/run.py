@@ -15,9 +15,9 @@ import torch
 from lhgs.data.capture import Capture
 from lhgs.eval.image_metrics import psnr, ssim
 from lhgs.eval.lpips import load_lpips
-from lhgs.eval.predictions import write_predictions
+from lhgs.eval.predictions import render_view, write_predictions
 from lhgs.eval.refine import refine_test_views
-from lhgs.eval.score import score_poses, score_tone, score_views
+from lhgs.eval.score import read_json, score_poses, score_tone, score_views
 from lhgs.eval.test_views import interpolate_rows
 from lhgs.init.cache import capture_fingerprint
 from lhgs.model.ply import write_gaussian_ply
@@ -28,7 +28,6 @@ from lhgs.train.config import TrainConfig, resolved
 from lhgs.train.guard import NonFiniteError
 from lhgs.train.loop import Trained, train
 from lhgs.train.progress import Progress
-from lhgs.train.render_views import render_views
 
 
 def run(capture_dir: str | Path, cfg: TrainConfig, out: str | Path, overrides: list[str] = (),
@@ -69,9 +68,10 @@ def _curve_writer(cfg: TrainConfig, rundir: RunDir, timers: dict[str, float]):
         start = time.perf_counter()
         pose, tone = test_corrections(trained, cfg)
         test = trained.scene.test
+        sh_degree = trained.model.active_sh_degree(Clock(cfg.steps).paper(step))
         scores: dict[str, list[float]] = {"psnr": [], "ssim": []}
         for k in range(len(test.frame_ids)):
-            image = _render_test(trained, pose, tone, k, Clock(cfg.steps).paper(step))
+            image, _, _ = render_view(trained.model, test.cameras, k, pose, tone, trained.modules.backend, sh_degree)
             scores["psnr"].append(psnr(image, test.images[k]))
             scores["ssim"].append(ssim(image, test.images[k]))
         row = {"train_s": round(train_s, 4), "step": step, "n_gaussians": len(trained.model)}
@@ -80,16 +80,6 @@ def _curve_writer(cfg: TrainConfig, rundir: RunDir, timers: dict[str, float]):
         timers["eval_s"] += time.perf_counter() - start
 
     return on_curve
-
-
-def _render_test(trained: Trained, pose, tone, k: int, paper_step: float) -> torch.Tensor:
-    """[H, W, 3] render of test view ``k`` through its corrections."""
-    test = trained.scene.test
-    ids = torch.tensor([k])
-    viewmat = pose(test.cameras.viewmats[ids], ids)
-    render = render_views(trained.model, viewmat, test.cameras.Ks[ids], test.cameras.width, test.cameras.height,
-                          trained.modules.backend, trained.model.active_sh_degree(paper_step))
-    return tone(render.raw_image, ids)[0].clamp(0, 1)
 
 
 def test_corrections(trained: Trained, cfg: TrainConfig) -> tuple[torch.nn.Module, torch.nn.Module]:
@@ -127,7 +117,7 @@ def _evaluate(capture: Capture, cfg: TrainConfig, trained: Trained, rundir: RunD
         out.update(_prefixed(f"tone_test{suffix}_", score_tone(capture, scene.test.frame_ids, scores["gain"], scores["bias"])))
     if "lpips_unavailable" in scores:
         out["lpips_unavailable"] = scores["lpips_unavailable"]
-    train_views = _read(paths.root / "train_views.json")
+    train_views = read_json(paths.root / "train_views.json")
     out.update(_prefixed("pose_train_", score_poses(capture, scene.train.frame_ids, train_views["viewmats"])))
     out.update(_prefixed("tone_train_", score_tone(capture, scene.train.frame_ids, train_views["gain"], train_views["bias"])))
     timers["eval_s"] += time.perf_counter() - start
@@ -149,18 +139,10 @@ def _write_train_corrections(trained: Trained, path: Path) -> None:
     ids = torch.arange(len(cams))
     with torch.no_grad():
         viewmats = trained.pose(cams.viewmats, ids)
-        rows = trained.tone.rows()
-    gains = torch.exp(rows["log_gains"]) if "log_gains" in rows else torch.ones(len(cams), 3)
-    biases = rows["biases"] if "biases" in rows else torch.zeros(len(cams), 3)
+        gains, biases = trained.tone.gain_bias(ids)
     write_json_atomic(path, {"frames": trained.scene.train.frame_ids, "viewmats": viewmats.tolist(),
                              "gain": gains.tolist(), "bias": biases.tolist()})
 
 
 def _prefixed(prefix: str, scores: dict[str, Any] | None) -> dict[str, Any]:
     return {} if scores is None else {prefix + k: v for k, v in scores.items()}
-
-
-def _read(path: Path) -> dict:
-    import json
-
-    return json.loads(path.read_text())

@@ -63,19 +63,20 @@ def _views(capture: Capture, ids: list[int], max_width: int | None, needs: Needs
         Ks=torch.as_tensor(np.array(Ks), dtype=torch.float32).reshape(-1, 3, 3),
         width=size[0], height=size[1],
     )
-    images = _stack([_resize(capture.image(i), size) for i in ids], (size[1], size[0], 3))
+    images = _stack([resize(capture.image(i), size) for i in ids], (size[1], size[0], 3))
     views = ViewSet(list(ids), cameras, images)
     if needs.prior_normal:
-        views.prior_normals = _stack([_normal_cv(_resize(capture.prior_normal(i), size)) for i in ids], (size[1], size[0], 3))
+        views.prior_normals = _stack([_normal_cv(resize(capture.prior_normal(i), size)) for i in ids], (size[1], size[0], 3))
     if needs.prior_depth:
-        views.prior_depths = _stack([_resize(capture.prior_depth(i), size) for i in ids], (size[1], size[0]))
+        views.prior_depths = _stack([resize(capture.prior_depth(i), size) for i in ids], (size[1], size[0]))
     return views
 
 
-def _resize(arr: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+def resize(arr: np.ndarray, size: tuple[int, int], interpolation: int = cv2.INTER_AREA) -> np.ndarray:
+    """``arr`` [H, W, ...] at ``size`` (W, H); the area filter by default, as training reads images."""
     if (arr.shape[1], arr.shape[0]) == size:
         return arr
-    return cv2.resize(arr, size, interpolation=cv2.INTER_AREA)
+    return cv2.resize(arr, size, interpolation=interpolation)
 
 
 def _normal_cv(normal_gl: np.ndarray) -> np.ndarray:
