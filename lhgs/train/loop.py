@@ -12,7 +12,8 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 from functools import reduce
-from typing import Callable
+from contextlib import contextmanager
+from typing import Callable, Iterator
 
 import torch
 
@@ -24,13 +25,12 @@ from lhgs.regularizer.base import Needs
 from lhgs.render.validation import RenderInputError
 from lhgs.train.clock import Clock
 from lhgs.train.config import Modules, TrainConfig, build_modules
-from lhgs.train.context import StepContext
+from lhgs.train.context import Cameras, Priors, StepContext
 from lhgs.train.guard import check_finite
 from lhgs.train.progress import Progress
 from lhgs.train.render_views import render_views
-from lhgs.train.scene_data import SceneData, load_scene, scene_scale
+from lhgs.train.scene_data import SceneData, ViewSet, load_scene, scene_scale
 from lhgs.train.stopwatch import Stopwatch
-from lhgs.eval.image_metrics import psnr
 
 
 @dataclass
@@ -42,10 +42,8 @@ class Trained:
     tone: torch.nn.Module
     scene: SceneData
     modules: Modules
-    needs: Needs
     train_s: float  # wall-clock seconds of training, evaluation excluded
-    init_s: float  # seconds the init took (0 on a cache hit) or read from the cache
-    init_stats: dict = field(default_factory=dict)
+    init_s: float  # seconds the init took, or the cache read on a hit
     init_cache_hit: bool = False
     steps_done: int = 0
     stage_s: dict = field(default_factory=dict)  # seconds per step stage, summed over the run
@@ -82,9 +80,8 @@ def train(capture: Capture, cfg: TrainConfig, on_curve: CurveHook | None = None,
     state = strategy.initialize_state(scale)
     state["synthetic"] = scene.synthetic
     clock = Clock(cfg.steps)
-    trained = Trained(model, pose, tone, scene, modules, needs, 0.0, init_s, init.stats, hit, strategy_state=state)
     watch = Stopwatch()
-    trained.stage_s = watch.seconds
+    trained = Trained(model, pose, tone, scene, modules, 0.0, init_s, hit, stage_s=watch.seconds, strategy_state=state)
     cams = train_views.cameras
     order = torch.empty(0, dtype=torch.long)
     train_s, tick = 0.0, time.perf_counter()
@@ -97,16 +94,12 @@ def train(capture: Capture, cfg: TrainConfig, on_curve: CurveHook | None = None,
         ids, order = order[:1], order[1:]
         model.set_means_lr(clock.progress(step))
         viewmats = pose(cams.viewmats[ids], ids)
-        try:
+        with _step_named(step, model, viewmats):
             render = render_views(model, viewmats, cams.Ks[ids], cams.width, cams.height, modules.backend,
                                   model.active_sh_degree(clock.paper(step)), needs, strategy.absgrad)
-        except RenderInputError:
-            # The renderer refuses non-finite inputs before any loss exists: name the step too.
-            check_finite(step, _render_inputs(model, viewmats))
-            raise
         render.image = tone(render.raw_image, ids)
         watch.lap("render")
-        ctx = StepContext(step, clock, model, ids, type(cams)(viewmats, cams.Ks[ids], cams.width, cams.height), cams,
+        ctx = StepContext(step, clock, model, ids, Cameras(viewmats, cams.Ks[ids], cams.width, cams.height), cams,
                           train_views.images[ids], render, _priors(train_views, ids), state, generator)
         strategy.step_pre_backward(ctx)
         ctx.losses = {name: term.weight * term.loss(ctx) for name, term in modules.regularizers.items() if term.weight}
@@ -130,16 +123,22 @@ def train(capture: Capture, cfg: TrainConfig, on_curve: CurveHook | None = None,
         train_s += now - tick
         trained.train_s, trained.steps_done = train_s, step + 1
         if progress is not None:
-            progress.update(step, float(loss.detach()), psnr(render.image.detach()[0], ctx.target[0]), len(model), train_s)
+            progress.update(step, loss, render.image[0], ctx.target[0], len(model), train_s)
         if on_curve is not None and (clock.every(step + 1, cfg.eval.curve_every) or step + 1 == cfg.steps):
-            with torch.no_grad():
-                try:
-                    on_curve(step + 1, train_s, trained)
-                except RenderInputError:
-                    check_finite(step, _render_inputs(model))
-                    raise
+            with torch.no_grad(), _step_named(step, model):
+                on_curve(step + 1, train_s, trained)
         tick = time.perf_counter()
     return trained
+
+
+@contextmanager
+def _step_named(step: int, model: GaussianModel, viewmats: torch.Tensor | None = None) -> Iterator[None]:
+    """The renderer refuses non-finite inputs before any loss exists: name the step and tensor too."""
+    try:
+        yield
+    except RenderInputError:
+        check_finite(step, _render_inputs(model, viewmats))
+        raise
 
 
 def _render_inputs(model: GaussianModel, viewmats: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
@@ -149,9 +148,8 @@ def _render_inputs(model: GaussianModel, viewmats: torch.Tensor | None = None) -
             "sh0": model.params["sh0"], "shN": model.params["shN"]}
 
 
-def _priors(views, ids):
-    from lhgs.train.context import Priors
-
+def _priors(views: ViewSet, ids: torch.Tensor) -> Priors:
+    """The priors of training views ``ids`` [C] that some module asked for."""
     return Priors(
         depth=None if views.prior_depths is None else views.prior_depths[ids],
         normal=None if views.prior_normals is None else views.prior_normals[ids],

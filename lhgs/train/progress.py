@@ -7,6 +7,10 @@ import sys
 import time
 from typing import Callable
 
+from torch import Tensor
+
+from lhgs.eval.image_metrics import psnr
+
 
 class Progress:
     def __init__(self, total_steps: int, log_every: int, sink: Callable[[str], None] | None = None, live: bool | None = None):
@@ -23,13 +27,19 @@ class Progress:
             self._task = self._bar.add_task("train", total=total_steps, info="")
             self._bar.start()
 
-    def update(self, step: int, loss: float, psnr: float, n_gaussians: int, train_s: float) -> None:
+    def update(self, step: int, loss: Tensor, image: Tensor, target: Tensor, n_gaussians: int, train_s: float) -> None:
+        """Show ``step``; the loss (a scalar) and the training view's PSNR (``image`` and ``target``
+        [H, W, 3]) are read only on steps that display them, not on every step of the hot loop."""
+        logged = (step + 1) % self.log_every == 0 or step + 1 == self.total
+        if self._bar is None and not logged:
+            return
         rate = (step + 1) / max(train_s, 1e-9)
         eta = (self.total - step - 1) / max(rate, 1e-9)
-        info = f"step {step + 1}/{self.total} loss {loss:.4f} psnr {psnr:.2f} gaussians {n_gaussians} {rate:.1f} steps/s"
+        info = (f"step {step + 1}/{self.total} loss {float(loss.detach()):.4f} psnr {psnr(image.detach(), target):.2f} "
+                f"gaussians {n_gaussians} {rate:.1f} steps/s")
         if self._bar is not None:
             self._bar.update(self._task, completed=step + 1, info=info)
-        if (step + 1) % self.log_every == 0 or step + 1 == self.total:
+        if logged:
             line = f"{info} eta {eta:.0f}s"
             if self.sink is not None:
                 self.sink(line)
