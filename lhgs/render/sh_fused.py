@@ -22,6 +22,15 @@ CHUNK = 4096
 
 
 @numba.njit(cache=True, inline="always")
+def _direction(means, centres, n, c):
+    """(x, y, z, |v|): the unit view direction from camera ``c`` to Gaussian ``n`` and its length
+    (floored at 1e-12, as F.normalize's eps)."""
+    dx, dy, dz = means[n, 0] - centres[c, 0], means[n, 1] - centres[c, 1], means[n, 2] - centres[c, 2]
+    norm = max(np.sqrt(dx * dx + dy * dy + dz * dz), 1e-12)
+    return dx / norm, dy / norm, dz / norm, norm
+
+
+@numba.njit(cache=True, inline="always")
 def _bases(x, y, z, out, grads, want_grads):
     """Fill ``out`` [16] with the bases at unit (x, y, z) and, if asked, ``grads`` [16, 3] with
     their derivatives with respect to (x, y, z)."""
@@ -66,9 +75,8 @@ def _forward(sh0, shN, n_bases, means, centres, rgb):
         grads = np.empty((16, 3), dtype=np.float32)
         for n in range(chunk * CHUNK, min(N, (chunk + 1) * CHUNK)):
             for c in range(C):
-                dx, dy, dz = means[n, 0] - centres[c, 0], means[n, 1] - centres[c, 1], means[n, 2] - centres[c, 2]
-                norm = max(np.sqrt(dx * dx + dy * dy + dz * dz), 1e-12)
-                _bases(dx / norm, dy / norm, dz / norm, basis, grads, False)
+                d0, d1, d2, norm = _direction(means, centres, n, c)
+                _bases(d0, d1, d2, basis, grads, False)
                 for ch in range(3):
                     acc = basis[0] * sh0[n, 0, ch]
                     for k in range(1, n_bases):
@@ -84,10 +92,8 @@ def _backward(sh0, shN, n_bases, means, centres, rgb, v_rgb, v_sh0, v_shN, v_mea
         grads = np.empty((16, 3), dtype=np.float32)
         for n in range(chunk * CHUNK, min(N, (chunk + 1) * CHUNK)):
             for c in range(C):
-                dx, dy, dz = means[n, 0] - centres[c, 0], means[n, 1] - centres[c, 1], means[n, 2] - centres[c, 2]
-                norm = max(np.sqrt(dx * dx + dy * dy + dz * dz), 1e-12)
-                d = (dx / norm, dy / norm, dz / norm)
-                _bases(d[0], d[1], d[2], basis, grads, True)
+                d0, d1, d2, norm = _direction(means, centres, n, c)
+                _bases(d0, d1, d2, basis, grads, True)
                 vd0 = vd1 = vd2 = 0.0
                 for ch in range(3):
                     g = v_rgb[c, n, ch] if rgb[c, n, ch] > 0.0 else 0.0  # the clamp passes no gradient
@@ -101,10 +107,10 @@ def _backward(sh0, shN, n_bases, means, centres, rgb, v_rgb, v_sh0, v_shN, v_mea
                         vd1 += coef * grads[k, 1]
                         vd2 += coef * grads[k, 2]
                 # Through d = v / |v|: dv = (I - d d^T) dd / |v|.
-                dot = vd0 * d[0] + vd1 * d[1] + vd2 * d[2]
-                v_means[n, 0] += (vd0 - dot * d[0]) / norm
-                v_means[n, 1] += (vd1 - dot * d[1]) / norm
-                v_means[n, 2] += (vd2 - dot * d[2]) / norm
+                dot = vd0 * d0 + vd1 * d1 + vd2 * d2
+                v_means[n, 0] += (vd0 - dot * d0) / norm
+                v_means[n, 1] += (vd1 - dot * d1) / norm
+                v_means[n, 2] += (vd2 - dot * d2) / norm
 
 
 class _ShColors(torch.autograd.Function):
