@@ -46,6 +46,10 @@ import time
 from pathlib import Path
 
 import numpy as np
+import torch
+
+from lhgs.errors import CaptureError
+from lhgs.model.ply import read_gaussian_ply
 
 DEFAULT_CACHE = Path(".cache/opensplat")
 ENV_DIRS = {
@@ -65,8 +69,6 @@ _STEP_LINE = re.compile(r"^Step (\d+):")
 
 def _torch_info() -> tuple[str, Path, str]:
     """(torch version, the wheel's lib/ folder, its CMake prefix path)."""
-    import torch
-
     return torch.__version__, Path(torch.__file__).parent / "lib", torch.utils.cmake_prefix_path
 
 
@@ -167,39 +169,22 @@ def _read_vertices(path: str | Path) -> np.ndarray:
 
 def read_graphdeco_ply(path: str | Path) -> dict[str, np.ndarray]:
     """Read a graphdeco-layout Gaussian PLY (OpenSplat's and the 3DGS reference's output) into
-    activated float32 arrays.
+    activated float32 arrays, through the project's own reader (``lhgs.model.ply``).
 
     Returns means [N, 3]; quats [N, 4] as (w, x, y, z), normalised; scales [N, 3] (exp of the
     stored log scales); opacities [N] (sigmoid of the stored logits); sh0 [N, 1, 3] (f_dc_0..2);
     shN [N, K, 3] from f_rest_*, which is channel-major: f_rest index = c * K + k.
     """
-    v = _read_vertices(path)
-    names = set(v.dtype.names)
-    need = {"x", "y", "z", "opacity", *(f"f_dc_{i}" for i in range(3)), *(f"scale_{i}" for i in range(3)),
-            *(f"rot_{i}" for i in range(4))}
-    if missing := sorted(need - names):
-        raise ValueError(f"{path}: not a graphdeco Gaussian PLY (missing {missing})")
-
-    def cols(*keys: str) -> np.ndarray:
-        return np.stack([v[k].astype(np.float32) for k in keys], axis=1) if keys else np.zeros((len(v), 0), np.float32)
-
-    n = len(v)
-    n_rest = sum(1 for name in names if name.startswith("f_rest_"))
-    if n_rest % 3:
-        raise ValueError(f"{path}: {n_rest} f_rest_* properties, not a multiple of 3")
-    k = n_rest // 3
-    quats = cols("rot_0", "rot_1", "rot_2", "rot_3")
-    norm = np.linalg.norm(quats, axis=1, keepdims=True)
-    quats = quats / np.where(norm > 0, norm, 1.0)
-    rest = cols(*(f"f_rest_{i}" for i in range(n_rest)))
-    return {
-        "means": cols("x", "y", "z"),
-        "quats": quats.astype(np.float32),
-        "scales": np.exp(cols("scale_0", "scale_1", "scale_2")),
-        "opacities": (1.0 / (1.0 + np.exp(-v["opacity"].astype(np.float32)))).astype(np.float32),
-        "sh0": cols("f_dc_0", "f_dc_1", "f_dc_2").reshape(n, 1, 3),
-        "shN": rest.reshape(n, 3, k).transpose(0, 2, 1).copy(),
+    try:
+        raw = read_gaussian_ply(path)
+    except CaptureError as err:
+        raise ValueError(f"{path}: not a graphdeco Gaussian PLY ({err.key}: {err.problem})") from None
+    activated = {
+        "means": raw["means"], "quats": torch.nn.functional.normalize(raw["quats"], dim=-1),
+        "scales": torch.exp(raw["scales"]), "opacities": torch.sigmoid(raw["opacities"]),
+        "sh0": raw["sh0"], "shN": raw["shN"],
     }
+    return {k: v.numpy().astype(np.float32) for k, v in activated.items()}
 
 
 def _points_layout_ok(path: Path) -> bool:
