@@ -5,9 +5,13 @@ on the torch backend, side by side in one session.
     pytest benchmarks/bench_train.py --benchmark-only
 
 The capture is the built-in playroom at 160x120 (generated into a temporary folder); the
-Gaussians are its plane scaffold downsampled to ``N_GAUSSIANS``; growth is capped there so the
-count stays fixed while the strategy still runs. Each benchmark round is ``STEPS`` steps of the
-real loop (``lhgs.train.loop.train``); its per-stage seconds come from the loop's stopwatch.
+Gaussians are its plane scaffold downsampled to ``N_GAUSSIANS``. Each benchmark round is
+``STEPS`` steps of the real loop (``lhgs.train.loop.train``); its per-stage seconds come from the
+loop's stopwatch. A run of ``STEPS`` steps would map the paper's schedule onto itself (a refine
+every step, a reset every four), which prunes the set within the round; so the strategy's
+milestones are moved past the run: it accumulates its statistics every step, as in training,
+and the count stays fixed. Refine events (one in seven steps under ``cpu``) are not in the
+figure; a full ``cpu`` run's ``results.json`` (``stage_s``) has them amortised.
 """
 
 from __future__ import annotations
@@ -29,6 +33,8 @@ from lhgs.train.scene_data import load_scene, scene_scale
 
 N_GAUSSIANS = 50_000
 STEPS = 40
+# Paper-clock milestones set to the end of the run: statistics every step, no refine, no reset.
+NO_REFINE = ("refine_start", "refine_stop", "reset_every")
 
 
 @pytest.fixture(scope="module")
@@ -40,7 +46,7 @@ def capture(tmp_path_factory):
 def _config(method: str, backend: str, steps: int):
     return load_train_config(method, "cpu", [
         f"steps={steps}", f"init.target_points={N_GAUSSIANS}", f"strategy.max_gaussians={N_GAUSSIANS}",
-        f"backend.name=\"{backend}\"", "log_every=1000000",
+        f"backend.name=\"{backend}\"", "log_every=1000000", *(f"strategy.{k}=30000" for k in NO_REFINE),
     ])
 
 
@@ -58,6 +64,7 @@ def test_full_step_torch(benchmark, capture):
     cfg = _config("3dgs", "torch", steps)
     trained = benchmark.pedantic(lambda: train(capture, cfg), rounds=1, iterations=1)
     benchmark.extra_info["ms_per_step"] = 1000 * trained.train_s / steps
+    benchmark.extra_info["n_gaussians"] = len(trained.model)
 
 
 def test_renderer_fwd_bwd(benchmark, capture):
