@@ -20,8 +20,12 @@ from lhgs.errors import ConfigError
 
 T = TypeVar("T")
 
+# Source of a config whose file is not known where it is checked (e.g. a slot table validated
+# inside its parent's ``validate``); ``from_dict`` replaces it with the parent's source.
+UNKNOWN_SOURCE = "<dict>"
 
-def from_dict(cls: type[T], data: dict[str, Any], source: str = "<dict>", prefix: str = "") -> T:
+
+def from_dict(cls: type[T], data: dict[str, Any], source: str = UNKNOWN_SOURCE, prefix: str = "") -> T:
     """Build dataclass ``cls`` from ``data``; nested dataclasses are built recursively.
 
     Each dataclass may define ``validate(self)`` raising ``ValueError``; its message is
@@ -43,6 +47,10 @@ def from_dict(cls: type[T], data: dict[str, Any], source: str = "<dict>", prefix
             check()
         except ValueError as err:
             raise ConfigError(source, prefix.rstrip(".") or cls.__name__, str(err)) from None
+        except ConfigError as err:
+            if err.source != UNKNOWN_SOURCE or source == UNKNOWN_SOURCE:
+                raise
+            raise ConfigError(source, err.key, err.problem) from None
     return obj
 
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 import importlib
 from typing import Any, Callable, TypeVar
 
-from lhgs.config import from_dict
+from lhgs.config import UNKNOWN_SOURCE, from_dict
 from lhgs.errors import ConfigError
 
 T = TypeVar("T")
@@ -58,7 +58,7 @@ def get(slot: str, name: str) -> type:
     return known[name]
 
 
-def build_config(slot: str, table: dict[str, Any], source: str = "<dict>") -> Any:
+def build_config(slot: str, table: dict[str, Any], source: str = UNKNOWN_SOURCE) -> Any:
     """Config of the entry named by ``table['name']``, from the rest of the table."""
     if "name" not in table:
         raise ConfigError(source, f"{slot}.name", "missing: every slot table names its entry")

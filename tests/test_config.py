@@ -85,3 +85,13 @@ def test_range_checks_name_the_first_bad_field():
     require_non_negative(cfg, "steps")
     with pytest.raises(ValueError, match=r"^radius_m = -0.5: must be >= 0$"):
         require_non_negative(Inner(radius_m=-0.5), "radius_m")
+
+
+def test_a_table_checked_inside_its_parents_validate_reports_the_parents_source():
+    """A slot table is built (and can fail) inside its parent's validate, where the file is not
+    known: the error must still name the file the parent was read from, and the key."""
+    from lhgs.train.config import TrainConfig
+
+    with pytest.raises(ConfigError) as err:
+        from_dict(TrainConfig, {"strategy": {"name": "adc", "grow_grad": 1.0}}, source="method.toml")
+    assert err.value.source == "method.toml" and err.value.key == "strategy.grow_grad"

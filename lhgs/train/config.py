@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from lhgs.config import from_dict, require_positive, to_dict
+from lhgs.config import UNKNOWN_SOURCE, from_dict, require_positive, to_dict
 from lhgs.errors import ConfigError
 from lhgs.eval.lpips import LPIPSConfig
 from lhgs.init.gaussians import GaussianInitConfig
@@ -102,7 +102,7 @@ class Modules:
     regularizers: dict[str, Any]
 
 
-def build_modules(cfg: TrainConfig, source: str = "<config>") -> Modules:
+def build_modules(cfg: TrainConfig, source: str = UNKNOWN_SOURCE) -> Modules:
     slots = {slot: build_config(slot, _table(getattr(cfg, slot), slot, source), source) for slot in SLOT_TABLES}
     terms = {}
     for name, table in _table(cfg.regularizer, "regularizer", source).items():
@@ -136,14 +136,7 @@ def load_train_config(method: str, profile: str | None = None, overrides: list[s
         data = deep_merge(data, parse_override(item))
     if overrides:
         sources.append("--set")
-    source = " + ".join(sources)
-    try:
-        return from_dict(TrainConfig, data, source=source)
-    except ConfigError as err:
-        if err.source != "<config>":
-            raise
-        # A slot table fails inside TrainConfig.validate, which cannot know the files.
-        raise ConfigError(source, err.key, err.problem) from None
+    return from_dict(TrainConfig, data, source=" + ".join(sources))
 
 
 def parse_override(item: str) -> dict[str, Any]:
