@@ -161,3 +161,17 @@ def test_curve_rows_append_under_the_first_rows_header(tmp_path):
         run.curve_row({"step": 400, "psnr": 22.0, "ssim": 0.8})
     run.step_log_row({"step": 1, "loss": 0.5, "step_ms": 12.5})
     assert read_rows(run.paths.steps) == [["step", "loss", "step_ms"], ["1", "0.5", "12.5"]]
+
+
+def test_a_new_attempt_starts_its_appended_files_afresh(tmp_path):
+    """An interrupted run left curve rows, a log line and a marker; the next attempt in the same
+    folder must not carry them in front of its own rows."""
+    first = RunDir.create(tmp_path / "run")
+    first.curve_row({"train_s": 1.0, "step": 10})
+    first.log("old line")
+    first.mark_failed(3, "boom", "trace")
+    again = RunDir.create(tmp_path / "run")
+    again.start_attempt()
+    again.curve_row({"train_s": 0.5, "step": 5, "psnr": 20.0})
+    assert (tmp_path / "run" / "curve.csv").read_text().splitlines() == ["train_s,step,psnr", "0.5,5,20.0"]
+    assert not (tmp_path / "run" / "log.txt").exists() and not again.is_failed()

@@ -105,6 +105,15 @@ class RunDir:
     def is_failed(self) -> bool:
         return self.paths.failed.exists()
 
+    def start_attempt(self) -> None:
+        """Clear what an earlier attempt in this folder appended (log, step log, curve) and its
+        markers: every other file is rewritten whole by the new attempt, but appended rows of an
+        interrupted one would otherwise stay in front of the new rows."""
+        for path in (self.paths.log, self.paths.steps, self.paths.curve, self.paths.done, self.paths.failed,
+                     self.paths.traceback):
+            path.unlink(missing_ok=True)
+        self._headers.clear()
+
     # Description of the run ----------------------------------------------------------------
     def write_config(self, resolved: dict[str, Any], overrides: list[str]) -> None:
         write_json_atomic(self.paths.config, resolved)

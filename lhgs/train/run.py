@@ -35,6 +35,7 @@ def run(capture_dir: str | Path, cfg: TrainConfig, out: str | Path, overrides: l
     """Train and evaluate ``cfg`` on the capture; returns the results written to ``out/results.json``."""
     capture = Capture.load(capture_dir)
     rundir = RunDir.create(out)
+    rundir.start_attempt()
     config = resolved(cfg)
     rundir.write_config(config, list(overrides))
     rundir.write_environment()
