@@ -24,6 +24,7 @@ from lhgs.render.cpu_tiles import isect_tiles_cpu
 from lhgs.render.features import FeatureLayout, compose_features, split_features
 from lhgs.render.footprint import Projected
 from lhgs.render.normals import camera_centres, camera_normals
+from lhgs.render.normals_fused import camera_normals_fused
 from lhgs.render.projection import project_pinhole, world_to_camera
 from lhgs.render.sh import sh_to_rgb
 from lhgs.render.tiles import TILE_SIZE, isect_offset_encode, isect_tiles, tile_grid
@@ -75,10 +76,13 @@ def rasterize(
     backend = resolve_backend(backend, means.device)
 
     compiled = backend == "cpu" and camera_model == "pinhole" and not Ks.requires_grad
-    # The compiled projection builds its own rotations; torch's are only needed otherwise.
-    rotmats = quat_to_rotmat(quats) if render_normals or not compiled else None  # [N, 3, 3]
+    # The compiled projection and normals build their own rotations; torch's are only needed otherwise.
+    rotmats = None if compiled else quat_to_rotmat(quats)  # [N, 3, 3]
     rgb = _view_colors(colors, sh_degree, means, viewmats)  # [C, N, D]
-    normals = camera_normals(rotmats, scales, means, viewmats) if render_normals else None
+    normals = None  # [C, N, 3]
+    if render_normals:
+        normals = (camera_normals_fused(quats, scales, means, viewmats) if compiled
+                   else camera_normals(rotmats, scales, means, viewmats))
     layout = FeatureLayout.of(render_mode, rgb.shape[-1], render_normals)
     if backend == "gsplat" and camera_model == "pinhole":
         return _render_gsplat(
