@@ -113,21 +113,31 @@ def _backward_quats(quats, scales, means, rotations, centres, v_out, v_quats):
             v_quats[n, 3] = (vz - dot * z) / norm
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, parallel=True)
 def _backward_rotations(quats, scales, means, centres, v_out, v_rotations):
-    """Fills ``v_rotations`` [C, 3, 3]: sum over Gaussians of v_out ⊗ (signed world axis)."""
+    """Fills ``v_rotations`` [C, 3, 3]: the sum over Gaussians of v_out ⊗ (signed world axis).
+
+    Each chunk sums into its own slot and the slots are added in chunk order, so the result
+    does not depend on the thread count.
+    """
     N, C = means.shape[0], centres.shape[0]
+    n_chunks = (N + CHUNK - 1) // CHUNK
+    partial = np.zeros((n_chunks, C, 3, 3), dtype=np.float32)
+    for chunk in numba.prange(n_chunks):
+        acc = partial[chunk]
+        for n in range(chunk * CHUNK, min(N, (chunk + 1) * CHUNK)):
+            w, x, y, z, _ = _unit(quats, n)
+            a0, a1, a2 = _column(w, x, y, z, _shortest(scales, n))
+            for c in range(C):
+                s = _facing_sign(means, centres, n, c, a0, a1, a2)
+                for i in range(3):
+                    v = s * v_out[c, n, i]
+                    acc[c, i, 0] += v * a0
+                    acc[c, i, 1] += v * a1
+                    acc[c, i, 2] += v * a2
     v_rotations[:] = 0.0
-    for n in range(N):
-        w, x, y, z, _ = _unit(quats, n)
-        a0, a1, a2 = _column(w, x, y, z, _shortest(scales, n))
-        for c in range(C):
-            s = _facing_sign(means, centres, n, c, a0, a1, a2)
-            for i in range(3):
-                v = s * v_out[c, n, i]
-                v_rotations[c, i, 0] += v * a0
-                v_rotations[c, i, 1] += v * a1
-                v_rotations[c, i, 2] += v * a2
+    for chunk in range(n_chunks):
+        v_rotations += partial[chunk]
 
 
 def _arrays(*tensors: Tensor) -> list[np.ndarray]:

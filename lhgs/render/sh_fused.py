@@ -162,4 +162,6 @@ def sh_colors(sh0: Tensor, shN: Tensor, degree: int, means: Tensor, cam_centres:
     n_bases = (degree + 1) ** 2
     if not 0 <= degree <= 3 or n_bases > 1 + shN.shape[1]:
         raise ValueError(f"sh_degree = {degree} needs {n_bases} coefficients, the tables hold {1 + shN.shape[1]}")
-    return _ShColors.apply(sh0, shN, means, cam_centres, degree)
+    # The camera centres get no gradient (a colour's pull on the pose through its view direction
+    # is left out); detached, a frozen model's colours need no backward at all (test-time refinement).
+    return _ShColors.apply(sh0, shN, means, cam_centres.detach(), degree)
