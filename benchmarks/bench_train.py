@@ -27,7 +27,7 @@ from lhgs.init.gaussians import init_gaussians
 from lhgs.model.gaussians import GaussianModel
 from lhgs.synth import SynthConfig, generate
 from lhgs.train.config import build_modules, load_train_config
-from lhgs.train.loop import train
+from lhgs.train.loop import needs_of, train
 from lhgs.train.render_views import render_views
 from lhgs.train.scene_data import load_scene, scene_scale
 
@@ -43,16 +43,24 @@ def capture(tmp_path_factory):
     return Capture.load(root)
 
 
-def _config(method: str, backend: str, steps: int):
+def _config(method: str, backend: str, steps: int, extra: tuple[str, ...] = ()):
     return load_train_config(method, "cpu", [
         f"steps={steps}", f"init.target_points={N_GAUSSIANS}", f"strategy.max_gaussians={N_GAUSSIANS}",
-        f"backend.name=\"{backend}\"", "log_every=1000000", *(f"strategy.{k}=30000" for k in NO_REFINE),
+        f"backend.name=\"{backend}\"", "log_every=1000000", *(f"strategy.{k}=30000" for k in NO_REFINE), *extra,
     ])
 
 
+# "sh0": the SH degree held at 0 all run (the table still holds degree 3, so the optimizers
+# do the same work), as OpenSplat trains its first 1000 steps: the like-for-like step against it.
+VARIANTS = {"": (), "sh0": ("optim.sh_degree_interval=1000000",)}
+
+
+@pytest.mark.parametrize("variant", ["", "sh0"])
 @pytest.mark.parametrize("method", ["3dgs", "lighthousegs"])
-def test_full_step_cpu(benchmark, capture, method):
-    cfg = _config(method, "cpu", STEPS)
+def test_full_step_cpu(benchmark, capture, method, variant):
+    if variant and method != "3dgs":
+        pytest.skip("the OpenSplat comparison is a 3DGS one")
+    cfg = _config(method, "cpu", STEPS, VARIANTS[variant])
     trained = benchmark.pedantic(lambda: train(capture, cfg), rounds=3, iterations=1)
     benchmark.extra_info.update({f"{k}_ms_per_step": 1000 * v / STEPS for k, v in trained.stage_s.items()})
     benchmark.extra_info["ms_per_step"] = 1000 * trained.train_s / STEPS
@@ -67,19 +75,25 @@ def test_full_step_torch(benchmark, capture):
     benchmark.extra_info["n_gaussians"] = len(trained.model)
 
 
-def test_renderer_fwd_bwd(benchmark, capture):
-    """The renderer alone on the same Gaussians (fused SH, raster, backward of a sum)."""
-    cfg = _config("3dgs", "cpu", 1)
+@pytest.mark.parametrize("channels", ["rgb", "lighthousegs"])
+def test_renderer_fwd_bwd(benchmark, capture, channels):
+    """The renderer alone on the same Gaussians (fused SH, raster, backward of a sum): colour only,
+    or with the expected depth and camera normals that LighthouseGS's terms read."""
+    cfg = _config("3dgs" if channels == "rgb" else "lighthousegs", "cpu", 1)
     modules = build_modules(cfg)
-    scene = load_scene(capture, 160, modules.regularizers["photometric"].needs())
+    needs = needs_of(modules)
+    scene = load_scene(capture, 160, needs)
     init, _ = load_or_run(capture, modules.init)
     model = GaussianModel.from_params(init_gaussians(init.points, cfg.gaussians), cfg.optim,
                                       scene_scale(scene.train.cameras.viewmats))
     cams = scene.train.cameras
 
     def step():
-        render = render_views(model, cams.viewmats[:1], cams.Ks[:1], cams.width, cams.height, modules.backend, 3)
-        render.image.sum().backward()
+        render = render_views(model, cams.viewmats[:1], cams.Ks[:1], cams.width, cams.height, modules.backend, 3, needs)
+        loss = render.image.sum()
+        if needs.depth:
+            loss = loss + render.depth.sum() + render.normals.sum()
+        loss.backward()
         model.zero_grad()
 
     benchmark.pedantic(step, rounds=20, iterations=1, warmup_rounds=2)

@@ -99,3 +99,49 @@ def test_prepare_rewrites_other_point_layouts(tmp_path: Path, capture_dir: Path)
     v = opensplat._read_vertices(folder / "points.ply")
     assert v.dtype.names == ("x", "y", "z", "red", "green", "blue") and v.dtype["x"] == np.dtype("<f4")
     np.testing.assert_array_equal(np.stack([v["x"], v["y"], v["z"]], 1), xyz.astype(np.float32))
+
+
+def test_score_renders_checkpoints_through_the_shared_scoring_path(tmp_path: Path, capture_dir: Path) -> None:
+    """A checkpoint's curve row equals scoring the same Gaussians with lhgs's own predictions,
+    and its time is the checkpoint's wall time less OpenSplat's startup."""
+    import torch
+
+    from lhgs.eval.lpips import Unavailable
+    from lhgs.eval.predictions import write_predictions
+    from lhgs.eval.score import score_views
+    from lhgs.model.gaussians import GaussianModel, OptimConfig
+    from lhgs.model.ply import write_gaussian_ply
+    from lhgs.pose.off import NoPose
+    from lhgs.regularizer.base import Needs
+    from lhgs.registry import get
+    from lhgs.tone.off import NoTone
+    from lhgs.train.scene_data import load_scene
+
+    capture = Capture.load(capture_dir)
+    g = torch.Generator().manual_seed(0)
+    n = 300
+    centre = torch.as_tensor(capture.frames[0].c2w_gl[:3, 3], dtype=torch.float32)
+    params = {"means": centre + torch.randn(n, 3, generator=g), "quats": torch.randn(n, 4, generator=g),
+              "scales": torch.full((n, 3), -2.5), "opacities": torch.zeros(n),
+              "sh0": torch.rand(n, 1, 3, generator=g), "shN": 0.1 * torch.randn(n, 15, 3, generator=g)}
+    write_gaussian_ply(tmp_path / "splat_100.ply", params)
+    broken = {k: v.clone() for k, v in params.items()}
+    broken["means"] = torch.cat([broken["means"], torch.full((2, 3), float("nan"))])
+    for k in ("quats", "scales", "opacities", "sh0", "shN"):
+        broken[k] = torch.cat([broken[k], broken[k][:2]])
+    write_gaussian_ply(tmp_path / "splat_200.ply", broken)  # two NaN Gaussians, dropped and counted
+    checkpoints = [{"step": s, "wall_s": 3.0 + s / 100, "ply": str(tmp_path / f"splat_{s}.ply")} for s in (100, 200)]
+    (tmp_path / "checkpoints.json").write_text(json.dumps({"startup_s": 2.5, "checkpoints": checkpoints}))
+
+    curve = opensplat.score(capture_dir, tmp_path, max_width=32).read_text().splitlines()
+
+    test = load_scene(capture, 32, Needs()).test
+    model = GaussianModel(params, OptimConfig(), 1.0, 3)
+    ref_folder = write_predictions(tmp_path / "ref", test.frame_ids, model, test.cameras, NoPose().build(0),
+                                   NoTone().build(len(test.frame_ids)), get("backend", "cpu")(), 3)
+    ref = score_views(capture, ref_folder, Unavailable("test"))
+    assert curve[0] == "train_s,step,n_gaussians,psnr,ssim,n_nonfinite_dropped"
+    rows = [row.split(",") for row in curve[1:]]
+    assert [r[:3] + r[5:] for r in rows] == [["1.5000", "100", "300", "0"], ["2.5000", "200", "300", "2"]]
+    assert float(rows[0][3]) == pytest.approx(ref["psnr"], abs=1e-4) and rows[1][3] == rows[0][3]
+    assert 0.0 < ref["psnr"] < 60.0  # the Gaussians are in view: a real render was scored

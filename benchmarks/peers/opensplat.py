@@ -25,6 +25,7 @@ Usage::
     lhgs init CAPTURE --out points.ply
     python benchmarks/peers/opensplat.py run CAPTURE --points points.ply --steps 2000 \\
         --save-every 500 --out runs/opensplat/SCENE
+    python benchmarks/peers/opensplat.py score CAPTURE --out runs/opensplat/SCENE
 
 ``run`` trains with ``--cpu --num-downscales 0 --keep-crs``: full resolution from step 1, and
 the output in the capture's own world frame. The output is a graphdeco-layout PLY (see
@@ -365,6 +366,53 @@ def run(binary: str | Path, folder: str | Path, steps: int, save_every: int, out
     return checkpoints
 
 
+# ----------------------------------------------------------------------------- score
+
+
+def score(capture_dir: str | Path, run_dir: str | Path, max_width: int = 160) -> Path:
+    """Score every checkpoint of a ``run`` on the capture's test views; write ``curve.csv``; return it.
+
+    The Gaussians are rendered on black at the test views' device poses (OpenSplat refines no
+    pose and no tone) by the shared renderer, written as predictions and scored by
+    ``lhgs.eval.score.score_views``, the path every lhgs method is scored by. ``curve.csv``
+    has the columns of a run's own curve: ``train_s`` is the checkpoint's ``wall_s`` less
+    OpenSplat's ``startup_s`` (lhgs's ``train_s`` likewise leaves out the init and loading).
+    Gaussians with a non-finite value (OpenSplat leaves a few NaN ones) are dropped before
+    rendering and counted in ``n_nonfinite_dropped``; ``n_gaussians`` counts the rest.
+    """
+    from lhgs.data.capture import Capture
+    from lhgs.eval.predictions import write_predictions
+    from lhgs.eval.score import score_views
+    from lhgs.eval.lpips import Unavailable
+    from lhgs.model.gaussians import GaussianModel, OptimConfig
+    from lhgs.pose.off import NoPose
+    from lhgs.regularizer.base import Needs
+    from lhgs.registry import get
+    from lhgs.tone.off import NoTone
+    from lhgs.train.scene_data import load_scene
+
+    capture, run_dir = Capture.load(capture_dir), Path(run_dir)
+    record = json.loads((run_dir / "checkpoints.json").read_text())
+    test = load_scene(capture, max_width, Needs()).test
+    pose, tone = NoPose().build(len(test.frame_ids)), NoTone().build(len(test.frame_ids))
+    rows = []
+    for ck in record["checkpoints"]:
+        params = {k: v.float() for k, v in read_gaussian_ply(ck["ply"]).items()}
+        finite = torch.stack([v.reshape(len(v), -1).isfinite().all(dim=1) for v in params.values()]).all(dim=0)
+        params = {k: v[finite].contiguous() for k, v in params.items()}  # OpenSplat can leave NaN Gaussians
+        model = GaussianModel(params, OptimConfig(), 1.0, int(round((params["shN"].shape[1] + 1) ** 0.5)) - 1)
+        folder = run_dir / "predictions" / f"{ck['step']:06d}"
+        write_predictions(folder, test.frame_ids, model, test.cameras, pose, tone, get("backend", "cpu")(), model.sh_degree)
+        scores = score_views(capture, folder, Unavailable("not needed for the curve"))
+        rows.append((ck["wall_s"] - (record["startup_s"] or 0.0), ck["step"], len(model), scores["psnr"], scores["ssim"],
+                     int((~finite).sum())))
+    out = run_dir / "curve.csv"
+    lines = ["train_s,step,n_gaussians,psnr,ssim,n_nonfinite_dropped"]
+    lines += [f"{t:.4f},{step},{n},{p:.4f},{q:.4f},{bad}" for t, step, n, p, q, bad in rows]
+    out.write_text("\n".join(lines) + "\n")
+    return out
+
+
 # ----------------------------------------------------------------------------- CLI
 
 
@@ -388,9 +436,16 @@ def main(argv: list[str] | None = None) -> int:
     r.add_argument("--threads", type=int)
     r.add_argument("--binary", type=Path, help="default: the cached build (built if missing)")
     r.add_argument("--cache-dir", type=Path, default=DEFAULT_CACHE)
+    c = sub.add_parser("score", help="score a run's checkpoints on the capture's test views (curve.csv)")
+    c.add_argument("capture", type=Path)
+    c.add_argument("--out", type=Path, required=True, help="the folder given to run --out")
+    c.add_argument("--max-width", type=int, default=160)
     args = parser.parse_args(argv)
     if args.cmd == "build":
         print(build(args.src, args.json, args.nanoflann, args.cxxopts, args.cache_dir, args.jobs, args.force))
+        return 0
+    if args.cmd == "score":
+        print(score(args.capture, args.out, args.max_width))
         return 0
     binary = args.binary or build(cache_dir=args.cache_dir)
     folder = prepare(args.capture, args.points, args.out / "input")
