@@ -13,7 +13,7 @@ import numpy as np
 from lhgs.data.capture import Capture, Intrinsics
 from lhgs.data.writer import FrameRecord, write_capture
 from lhgs.geometry.convention import GL_TO_CV, backproject_zdepth, normals_gl_to_cv
-from lhgs.init.planar_shift import ShiftConfig
+from lhgs.init.scaffold.planar_shift import ShiftConfig
 
 # Box room bounds (metres, world y up); asymmetric so that no two walls are equally far.
 BOX_MIN = np.array([-2.0, -1.2, -1.9])
@@ -99,10 +99,11 @@ def write_room(
     prior_depth: PriorDepthFn | None = None,
     all_train: bool = True,
     device_offsets_m: np.ndarray | None = None,
+    prior_depth_space: str = "depth",
 ) -> Capture:
     """Write a lighthouse capture of the analytic room; ``prior_depth(i, gt_depth)`` perturbs priors
-    and ``device_offsets_m`` [n_frames, 3] (world, metres) moves the device camera centres off the
-    true ones (drift)."""
+    (written as ``prior_depth_space``) and ``device_offsets_m`` [n_frames, 3] (world, metres) moves
+    the device camera centres off the true ones (drift)."""
     intr = Intrinsics(width, height, 0.5 * width, 0.5 * width, width / 2, height / 2)
     K = intr.K()
     yaws = np.linspace(0.0, 2 * np.pi, n_frames, endpoint=False) if yaws_rad is None else np.asarray(yaws_rad)
@@ -125,7 +126,7 @@ def write_room(
         if device_offsets_m is not None:
             device[:3, 3] += device_offsets_m[i]
         frames.append(FrameRecord(_colors(traced), device, "train" if all_train else None, c2w, maps))
-    write_capture(root, intr, frames, {"scene": scene})
+    write_capture(root, intr, frames, {"scene": scene}, prior_depth_space)
     return Capture.load(root)
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lhgs.init.depth_alignment import fit_l1, fit_l1_shift, fit_least_squares, is_singular
+from lhgs.init.scaffold.depth_alignment import fit_l1, fit_l1_shift, fit_least_squares, is_singular
 
 
 def test_least_squares_is_exact_on_affine_data():
@@ -34,7 +34,7 @@ def test_singular_prior_and_shift_only_fit():
 
 def test_planar_shift_straightens_an_oblique_wall():
     from lhgs.geometry.convention import backproject_zdepth
-    from lhgs.init.planar_shift import ShiftConfig, fit_planar_shift
+    from lhgs.init.scaffold.planar_shift import ShiftConfig, fit_planar_shift
 
     K = np.array([[40.0, 0.0, 40.0], [0.0, 40.0, 30.0], [0.0, 0.0, 1.0]])
     rays = backproject_zdepth(np.ones((60, 80)), K).reshape(-1, 3)
@@ -49,7 +49,7 @@ def test_planar_shift_straightens_an_oblique_wall():
 
 def test_a_nearly_frontal_wall_fixes_the_first_frames_shift_only():
     from lhgs.geometry.convention import backproject_zdepth
-    from lhgs.init.planar_shift import ShiftConfig, fit_planar_shift
+    from lhgs.init.scaffold.planar_shift import ShiftConfig, fit_planar_shift
 
     K = np.array([[40.0, 0.0, 40.0], [0.0, 40.0, 30.0], [0.0, 0.0, 1.0]])
     rays = backproject_zdepth(np.ones((60, 80)), K).reshape(-1, 3)
@@ -62,7 +62,7 @@ def test_a_nearly_frontal_wall_fixes_the_first_frames_shift_only():
 
 def test_planar_shift_that_leaves_negative_depths_is_not_trusted():
     from lhgs.geometry.convention import backproject_zdepth
-    from lhgs.init.planar_shift import ShiftConfig, fit_planar_shift
+    from lhgs.init.scaffold.planar_shift import ShiftConfig, fit_planar_shift
 
     K = np.array([[40.0, 0.0, 40.0], [0.0, 40.0, 30.0], [0.0, 0.0, 1.0]])
     rays = backproject_zdepth(np.ones((60, 80)), K).reshape(-1, 3)

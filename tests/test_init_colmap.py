@@ -11,7 +11,7 @@ from scipy.spatial import cKDTree
 from lhgs.config import from_dict
 from lhgs.data.capture import Capture
 from lhgs.errors import ConfigError, InitError
-from lhgs.init.arkit_colmap import ArkitColmapInit
+from lhgs.init.sfm.arkit_colmap import ArkitColmapInit
 from lhgs.registry import get
 from tests.sfm_box_room import distance_to_walls_m, write_box_room
 

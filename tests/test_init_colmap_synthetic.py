@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from lhgs.data.capture import Capture
-from lhgs.init.arkit_colmap import ArkitColmapInit
+from lhgs.init.sfm.arkit_colmap import ArkitColmapInit
 from lhgs.synth import generate
 from lhgs.synth.config import DriftConfig, SynthConfig
 

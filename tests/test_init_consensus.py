@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lhgs.init.plane_scaffold import PlaneScaffold
+from lhgs.init.scaffold.assembly import PlaneScaffold
 from tests.analytic_room import BOX_PLANES, box_plane_ids, warped_prior, write_room
 
 # Relative amplitude of each frame's smooth warp of its prior depth.

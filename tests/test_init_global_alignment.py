@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from lhgs.data.capture import Capture
-from lhgs.init.plane_scaffold import PlaneScaffold
+from lhgs.init.scaffold.assembly import PlaneScaffold
 from lhgs.synth import SynthConfig, generate
 
 
@@ -39,7 +39,7 @@ def test_default_priors_scales_and_shifts_are_recovered(bedroom):
     capture, stats = bedroom
     errors, gauge = _relative_depth_errors(capture, stats)
     info = capture.scene_info["depth_prior"]
-    # The metric scale search (lhgs.init.metric_scale) undoes most of frame 0's prior scale,
+    # The metric scale search (lhgs.init.scaffold.metric_scale) undoes most of frame 0's prior scale,
     # which alone would leave the gauge at that scale (0.57 here, a 43 % error): the search must
     # at least halve its log error and land within 25 %. 25 %: at 80x60 and 24 frames the
     # profile is shallow (pairs of 300 pixels, baselines of 6.5 cm against 3 % prior warps);

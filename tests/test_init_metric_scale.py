@@ -6,9 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lhgs.init.global_alignment import FrameView, GlobalAlignmentConfig
-from lhgs.init.metric_scale import MetricScaleConfig, _golden_section, estimate_metric_scale
-from lhgs.init.plane_scaffold import PlaneScaffold
+from lhgs.init.scaffold.global_alignment import FrameView, GlobalAlignmentConfig
+from lhgs.init.scaffold.metric_scale import MetricScaleConfig, _golden_section, estimate_metric_scale
+from lhgs.init.scaffold.assembly import PlaneScaffold
 from tests.analytic_room import box_distance, write_room
 
 PRIOR_FACTOR = 2.5  # every prior is the exact depth times this: the metric scale is 1 / 2.5

@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 from lhgs.geometry.convention import c2w_gl_to_viewmat
-from lhgs.init.global_alignment import FrameView, candidate_pairs
-from lhgs.init.pair_samples import PairSamples
-from lhgs.init.zbuffer import sample_bilinear_stack
+from lhgs.init.scaffold.global_alignment import FrameView, candidate_pairs
+from lhgs.init.scaffold.pair_samples import PairSamples
+from lhgs.init.scaffold.zbuffer import sample_bilinear_stack
 from tests.analytic_room import lighthouse_c2w, trace_box
 
 H, W = 30, 40

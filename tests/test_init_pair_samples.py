@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 from scipy.ndimage import map_coordinates
 
-from lhgs.init.pair_samples import PairRatios
-from lhgs.init.zbuffer import sample_bilinear, sample_bilinear_stack
+from lhgs.init.scaffold.pair_samples import PairRatios
+from lhgs.init.scaffold.zbuffer import sample_bilinear, sample_bilinear_stack
 
 
 def test_pair_medians_and_capped_means_match_numpy_per_pair():
@@ -59,8 +59,8 @@ def test_bilinear_validity_needs_all_four_neighbours_and_a_finite_position():
 
 
 def test_crease_gate_keeps_only_samples_off_edges_and_corners(tmp_path):
-    from lhgs.init.global_alignment import FrameView, candidate_pairs
-    from lhgs.init.pair_samples import PairSamples
+    from lhgs.init.scaffold.global_alignment import FrameView, candidate_pairs
+    from lhgs.init.scaffold.pair_samples import PairSamples
     from tests.analytic_room import write_room
 
     capture = write_room(tmp_path)  # exact priors and poses: every residual is interpolation error

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from lhgs.init.huber import huber_weights
-from lhgs.init.planar_shift import _irls_step
+from lhgs.init.scaffold.planar_shift import _irls_step
 
 
 def _numpy_step(g: np.ndarray, y: np.ndarray, seg: np.ndarray, w: np.ndarray, count: int) -> tuple[float, np.ndarray]:

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from lhgs.init.plane_fit import Plane, column_sums, fit_plane, lift_onto_plane
+from lhgs.init.scaffold.plane_fit import Plane, column_sums, fit_plane, lift_onto_plane
 
 
 def test_points_on_a_plane_give_it_back_facing_the_camera():
@@ -77,7 +77,7 @@ def _wall_with_objects(*shares: float):
 
 
 def test_trimmed_fit_keeps_the_wall_and_leaves_the_object_off_it():
-    from lhgs.init.plane_lifting import PlaneConfig, accepted_plane
+    from lhgs.init.scaffold.lifting import PlaneConfig, accepted_plane
 
     rays, depth, normals, normal, layer = _wall_with_objects(0.35)
     found = accepted_plane(rays, normals, depth, PlaneConfig())

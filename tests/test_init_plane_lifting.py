@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from lhgs.init.plane_lifting import _nearest_half
+from lhgs.init.scaffold.lifting import _nearest_half
 
 
 def test_nearest_half_equals_the_numpy_expression():

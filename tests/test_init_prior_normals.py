@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from lhgs.geometry.convention import backproject_zdepth, normals_gl_to_cv
-from lhgs.init.prior_normals import facing_unit_normals
+from lhgs.init.scaffold.prior_normals import facing_unit_normals
 
 K = np.array([[50.0, 0.0, 40.0], [0.0, 50.0, 30.0], [0.0, 0.0, 1.0]])
 

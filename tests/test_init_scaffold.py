@@ -10,9 +10,9 @@ import pytest
 
 from lhgs.errors import CaptureError
 from lhgs.geometry.convention import invert_rigid
-from lhgs.init.plane_lifting import PlaneConfig
-from lhgs.init.plane_scaffold import PlaneScaffold
-from lhgs.init.plane_segmentation import SegmentationConfig
+from lhgs.init.scaffold.lifting import PlaneConfig
+from lhgs.init.scaffold.assembly import PlaneScaffold
+from lhgs.init.scaffold.segmentation import SegmentationConfig
 from lhgs.registry import entries
 from tests.analytic_room import BOX_PLANES, EXACT_PRIOR_SHIFTS, box_distance, box_plane_ids, write_room
 

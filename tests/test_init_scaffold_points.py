@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from lhgs.init.plane_lifting import FrameLift
-from lhgs.init.scaffold_points import ScaffoldPoints
+from lhgs.init.scaffold.lifting import FrameLift
+from lhgs.init.scaffold.points import ScaffoldPoints
 
 
 def test_buffers_hold_every_added_point_in_order():

@@ -7,8 +7,8 @@ import numpy as np
 
 from lhgs.data.capture import Intrinsics
 from lhgs.geometry.convention import GL_TO_CV, backproject_zdepth
-from lhgs.init.mean_shift import assign_to_modes, bin_seeds, mean_shift_modes, squared_distances, squared_norms
-from lhgs.init.plane_segmentation import SegmentationConfig, plane_features, segment_pixels, segment_planes
+from lhgs.init.scaffold.mean_shift import assign_to_modes, bin_seeds, mean_shift_modes, squared_distances, squared_norms
+from lhgs.init.scaffold.segmentation import SegmentationConfig, plane_features, segment_pixels, segment_planes
 from tests.analytic_room import lighthouse_c2w, trace_box
 
 

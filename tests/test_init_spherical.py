@@ -9,12 +9,12 @@ from scipy.spatial.transform import Rotation
 from lhgs.data.capture import Capture
 from lhgs.errors import InitError
 from lhgs.geometry.convention import c2w_gl_to_viewmat
-from lhgs.init import relative_rotation
-from lhgs.init.sphere_bundle import Observations, bundle_adjust, reprojection_px
-from lhgs.init.sphere_camera import fit_sphere, sphere_viewmats
-from lhgs.init.sphere_reconstruction import SphereSolverConfig, reconstruct
-from lhgs.init.spherical_sfm import SphericalSfmInit
-from lhgs.init.tracks import build_tracks
+from lhgs.init.sfm import relative_rotation
+from lhgs.init.sfm.sphere_bundle import Observations, bundle_adjust, reprojection_px
+from lhgs.init.sfm.sphere_camera import fit_sphere, sphere_viewmats
+from lhgs.init.sfm.sphere_reconstruction import SphereSolverConfig, reconstruct
+from lhgs.init.sfm.spherical_sfm import SphericalSfmInit
+from lhgs.init.sfm.tracks import build_tracks
 from lhgs.registry import get
 from tests.sfm_box_room import HALF_EXTENTS_M, MOTION_CENTRE_M, distance_to_walls_m, sphere_c2w_gl, write_box_room
 

@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lhgs.init.plane_scaffold import PlaneScaffold, _ScaffoldStats
-from lhgs.init.warp_alignment import WarpAlignmentConfig, refine_with_warps
+from lhgs.init.scaffold.assembly import PlaneScaffold, _ScaffoldStats
+from lhgs.init.scaffold.warp.alignment import WarpAlignmentConfig, refine_with_warps
 from tests.analytic_room import EXACT_PRIOR_SHIFTS, warped_prior, write_room
 
 
@@ -88,8 +88,8 @@ def test_drifting_centres_are_partly_recovered(tmp_path):
 
 
 def test_frames_with_their_own_intrinsics_use_their_own_grids():
-    from lhgs.init.warp_pairs import bilinear_per_frame
-    from lhgs.init.warp_field import WarpGrid
+    from lhgs.init.scaffold.warp.pairs import bilinear_per_frame
+    from lhgs.init.scaffold.warp.field import WarpGrid
 
     wide = WarpGrid.of_image(np.array([[50.0, 0, 40], [0, 50.0, 30], [0, 0, 1]]), 60, 80, 4, 3)
     narrow = WarpGrid.of_image(np.array([[100.0, 0, 40], [0, 100.0, 30], [0, 0, 1]]), 60, 80, 4, 3)

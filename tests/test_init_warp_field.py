@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from lhgs.init.warp_field import WarpGrid
+from lhgs.init.scaffold.warp.field import WarpGrid
 
 
 def _grid() -> WarpGrid:

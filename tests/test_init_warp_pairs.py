@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from lhgs.init.huber import huber_weights
-from lhgs.init.warp_pairs import PairTerm
-from lhgs.init.warp_unknowns import CENTRE, HEAD, LOG_SCALE, SHIFT
+from lhgs.init.scaffold.warp.pairs import PairTerm
+from lhgs.init.scaffold.warp.unknowns import CENTRE, HEAD, LOG_SCALE, SHIFT
 
 F, G, N = 5, 12, 400  # frames, warp nodes, samples
 SIZE = HEAD + G

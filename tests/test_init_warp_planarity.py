@@ -7,8 +7,8 @@ from __future__ import annotations
 import numpy as np
 
 from lhgs.init.huber import huber_cost, huber_weights
-from lhgs.init.warp_field import WarpGrid
-from lhgs.init.warp_planarity import Planarity, PlaneSamples
+from lhgs.init.scaffold.warp.field import WarpGrid
+from lhgs.init.scaffold.warp.planarity import Planarity, PlaneSamples
 
 GRID = WarpGrid(4, 3, (-0.8, 0.8, -0.6, 0.6))
 SIZE = 2 + GRID.size  # per frame: an unused column, the shift, the nodes

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from lhgs.init.zbuffer import Projection, pair_with_prior, project_points, sample_bilinear
+from lhgs.init.scaffold.zbuffer import Projection, pair_with_prior, project_points, sample_bilinear
 
 H, W = 30, 40
 K = np.array([[32.0, 0.0, 20.0], [0.0, 32.0, 15.0], [0.0, 0.0, 1.0]])

@@ -9,13 +9,17 @@ from scipy.ndimage import binary_dilation
 from lhgs.data import Capture
 from lhgs.synth import SynthConfig, generate
 from lhgs.synth.normal_prior import view_rays_gl
+from lhgs.synth.prior_levels import with_prior_level
 
 SIZE = dict(width=80, height=60, frames=16)
 
 
 @pytest.fixture(scope="module")
 def noisy(tmp_path_factory) -> Capture:
-    return Capture.load(generate("living_room", tmp_path_factory.mktemp("priors"), SynthConfig(**SIZE)))
+    # The "good" level: its distortion leaves every frame's affine fit well conditioned, which the
+    # scale-tracking test needs (at "typical" a frame of narrow depth range can fit a negative scale).
+    cfg = with_prior_level(SynthConfig(**SIZE), "good")
+    return Capture.load(generate("living_room", tmp_path_factory.mktemp("priors"), cfg))
 
 
 @pytest.fixture(scope="module")

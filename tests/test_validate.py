@@ -71,6 +71,20 @@ def wrong_size_image(root):
     cv2.imwrite(str(root / "images/0004.png"), np.zeros((H + 1, W, 3), np.uint8))
 
 
+def inverse_prior(row: int, col: int, value: float):
+    """Declare the priors inverse-space (affine in 1/z), valid, then set one pixel of frame 3's."""
+
+    def breaker(root):
+        edit_json(root, lambda m: m.__setitem__("prior_depth_space", "inverse"))
+        for path in (root / "priors/depth").glob("*.npy"):
+            np.save(path, 1.0 / np.load(path))
+        arr = np.load(root / "priors/depth/0003.npy")
+        arr[row, col] = value
+        np.save(root / "priors/depth/0003.npy", arr)
+
+    return breaker
+
+
 def bad_split(root):
     def change(m):
         for i, f in enumerate(m["frames"]):
@@ -108,6 +122,9 @@ CASES = [
     ("no training frame", all_test, "transforms.json", "frames[*].split", "no train frame"),
     ("bad exposure", set_frame(2, "exposure", {"gain": [1, 1], "bias": [0, 0, 0]}), "transforms.json", "frames[2].exposure.gain", "[1, 1]"),
     ("unknown camera model", top("camera_model", "FISHEYE"), "transforms.json", "camera_model", "FISHEYE"),
+    ("unknown prior_depth_space", top("prior_depth_space", "disparity"), "transforms.json", "prior_depth_space", "disparity"),
+    ("negative inverse prior", inverse_prior(1, 2, -0.25), "0003.npy", "frames[3].prior_depth_file_path", "-0.25 at pixel (2, 1)"),
+    ("zero inverse prior on a true depth", inverse_prior(4, 5, 0.0), "0003.npy", "frames[3].prior_depth_file_path", "0 at pixel (5, 4)"),
 ]
 
 

@@ -9,11 +9,14 @@ import pytest
 import torch
 
 from lhgs.synth import SynthConfig, generate
+from lhgs.synth.prior_levels import with_prior_level
 
 
 def smoke_capture(root: Path, scene: str = "playroom", frames: int = 16, width: int = 64, height: int = 48,
                   ideal: bool = False) -> Path:
-    cfg = SynthConfig.ideal() if ideal else SynthConfig()
+    # "good" priors: 16 frames at 64x48 overlap too little for the scaffold to hold together on
+    # the default "typical" priors (30 cm off), and these tests are about training, not the init.
+    cfg = SynthConfig.ideal() if ideal else with_prior_level(SynthConfig(), "good")
     cfg = dataclasses.replace(cfg, width=width, height=height, frames=frames, spp=1)
     return generate(scene, root, cfg)
 

@@ -17,12 +17,16 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=None, help="random seed of the camera and its effects (default 0)")
     parser.add_argument("--config", default=None, metavar="TOML", help="a SynthConfig table; the flags above override it")
     parser.add_argument("--ideal", action="store_true", help="switch every camera effect off (exact priors, no drift, unit exposure)")
+    parser.add_argument("--priors", default=None, metavar="LEVEL", help="prior-quality level: ideal, good, typical (default) or poor")
+    parser.add_argument("--prior-depth-space", default=None, choices=("depth", "inverse"),
+                        help="write depth priors affine in z (depth, default) or in 1/z (inverse, as relative-depth networks)")
 
 
 def run(args: argparse.Namespace) -> int:
     from lhgs.config import load_toml
     from lhgs.errors import ConfigError
     from lhgs.synth import SCENES, SynthConfig, generate
+    from lhgs.synth.prior_levels import PRIOR_LEVELS, with_prior_level
 
     names = list(SCENES) if args.names == ["all"] else args.names
     for name in names:
@@ -38,6 +42,12 @@ def run(args: argparse.Namespace) -> int:
             raise ConfigError("lhgs synth", "--res", f"{args.res!r} is not of the form WxH (e.g. 160x120)")
         overrides["width"], overrides["height"] = int(match[1]), int(match[2])
     cfg = dataclasses.replace(cfg, **{k: v for k, v in overrides.items() if v is not None})
+    if args.priors is not None:
+        if args.priors not in PRIOR_LEVELS:
+            raise ConfigError("lhgs synth", "--priors", f"unknown level {args.priors!r} (known: {', '.join(PRIOR_LEVELS)})")
+        cfg = with_prior_level(cfg, args.priors)
+    if args.prior_depth_space is not None:
+        cfg = dataclasses.replace(cfg, depth_prior=dataclasses.replace(cfg.depth_prior, space=args.prior_depth_space))
     for name in names:
         print(f"wrote {generate(name, args.out, cfg)}")
     return 0

@@ -16,6 +16,7 @@ from typing import Any
 import cv2
 import numpy as np
 
+from lhgs.data.prior_depth import DEFAULT_SPACE, SPACES
 from lhgs.errors import CaptureError
 from lhgs.geometry.convention import c2w_gl_to_viewmat, rigidity_error
 
@@ -85,8 +86,11 @@ class Frame:
 class Capture:
     """One capture folder. Index frames by their position in capture order."""
 
-    def __init__(self, root: Path, frames: list[Frame], scene_info: dict[str, Any]):
+    def __init__(self, root: Path, frames: list[Frame], scene_info: dict[str, Any],
+                 prior_depth_space: str = DEFAULT_SPACE):
         self.root, self.frames, self.scene_info = root, frames, scene_info
+        # "depth": priors affine in z; "inverse": affine in 1/z (lhgs.data.prior_depth).
+        self.prior_depth_space = prior_depth_space
 
     @classmethod
     def load(cls, root: str | Path) -> "Capture":
@@ -105,7 +109,10 @@ class Capture:
             raise CaptureError(path, "frames", frames_meta, "must be a non-empty list of frames")
         explicit_split = any(isinstance(f, dict) and "split" in f for f in frames_meta)
         frames = [_parse_frame(root, path, meta, i, f, explicit_split) for i, f in enumerate(frames_meta)]
-        return cls(root, frames, meta.get("scene_info", {}))
+        space = meta.get("prior_depth_space", DEFAULT_SPACE)
+        if space not in SPACES:
+            raise CaptureError(path, "prior_depth_space", space, f"must be one of {', '.join(map(repr, SPACES))}")
+        return cls(root, frames, meta.get("scene_info", {}), space)
 
     def __len__(self) -> int:
         return len(self.frames)
@@ -176,8 +183,21 @@ class Capture:
         return self.map(i, "normal_file_path")
 
     def prior_depth(self, i: int) -> np.ndarray | None:
-        """[H, W] monocular depth prior: affine in true depth only (unknown scale and shift)."""
+        """[H, W] monocular depth prior as stored: affine in z or in 1/z (``prior_depth_space``)."""
         return self.map(i, "prior_depth_file_path")
+
+    def prior_depth_as_depth(self, i: int) -> np.ndarray | None:
+        """[H, W] the depth prior in the depth space (larger = farther; 0 = no value).
+
+        A depth-space prior as stored; an inverse one as 1/p where p > 0, its unknown shift
+        taken as 0 (the relative-depth networks' convention). That is exact up to scale only
+        when the shift is 0: consumers that can fit the shift in the prior's own space (the
+        plane scaffold) read ``prior_depth`` instead; scale- and shift-invariant losses take this.
+        """
+        prior = self.prior_depth(i)
+        if prior is None or self.prior_depth_space == "depth":
+            return prior
+        return np.where(prior > 0, 1.0 / np.where(prior > 0, prior, 1.0), 0.0).astype(np.float32)
 
     def prior_normal(self, i: int) -> np.ndarray | None:
         """[H, W, 3] monocular normal prior, camera frame, OpenGL axes."""

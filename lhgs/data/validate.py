@@ -52,6 +52,9 @@ def validate_capture(root: str | Path) -> CaptureSummary:
             arr = capture.map(frame.index, key)
             if MAP_KEYS[key] == 3:
                 _check_unit(arr, frame.maps[key], f"frames[{frame.index}].{key}")
+            if key == "prior_depth_file_path" and capture.prior_depth_space == "inverse":
+                depth = capture.map(frame.index, "depth_file_path") if "depth_file_path" in frame.maps else None
+                _check_inverse(arr, depth, frame.maps[key], f"frames[{frame.index}].{key}")
     first = capture.frames[0].intrinsics
     return CaptureSummary(
         root=capture.root,
@@ -64,6 +67,20 @@ def validate_capture(root: str | Path) -> CaptureSummary:
         gt_poses=sum(f.gt_c2w_gl is not None for f in capture.frames),
         exposures=sum(f.exposure is not None for f in capture.frames),
     )
+
+
+def _check_inverse(prior: np.ndarray, depth: np.ndarray | None, path: Path, where: str) -> None:
+    """An inverse-depth prior [H, W] is affine in 1/z > 0 (larger = nearer). A negative value puts
+    the surface behind the camera for any shift >= 0, and 0 is "no value": both are errors
+    where a depth is expected, that is everywhere for a negative value and, for 0, wherever the
+    frame's ground-truth depth [H, W] (if any) has one. Non-finite means no value."""
+    bad = np.isfinite(prior) & (prior < 0)
+    if depth is not None:
+        bad |= (prior == 0) & np.isfinite(depth) & (depth > 0)
+    if bad.any():
+        row, col = np.argwhere(bad)[0]
+        raise CaptureError(path, where, f"{prior[row, col]:.4g} at pixel ({col}, {row})",
+                           "prior_depth_space is 'inverse': values are affine in 1/z and must be positive where a depth is expected")
 
 
 def _check_unit(normals: np.ndarray, path: Path, where: str) -> None:

@@ -39,8 +39,12 @@ class FrameRecord:
     timestamp: float | None = None
 
 
-def write_capture(root: str | Path, intrinsics: Intrinsics, frames: Iterable[FrameRecord], scene_info: dict[str, Any] | None = None) -> Path:
+def write_capture(root: str | Path, intrinsics: Intrinsics, frames: Iterable[FrameRecord], scene_info: dict[str, Any] | None = None,
+                  prior_depth_space: str = "depth") -> Path:
     """Write ``frames`` under ``root``; returns the path of transforms.json.
+
+    ``prior_depth_space`` is written only when it is not the default ``depth``, so captures
+    with depth-space priors keep the layout they always had.
 
     ``frames`` is consumed once, in order: a generator keeps only one frame in memory.
 
@@ -81,6 +85,8 @@ def write_capture(root: str | Path, intrinsics: Intrinsics, frames: Iterable[Fra
     }
     if intrinsics.camera_model == "OPENCV":
         meta.update(dict(zip(("k1", "k2", "p1", "p2"), intrinsics.distortion)))
+    if prior_depth_space != "depth":
+        meta["prior_depth_space"] = prior_depth_space
     meta["frames"] = entries
     if scene_info:
         meta["scene_info"] = scene_info

@@ -59,6 +59,6 @@ class RandomBox:
     def _prior_margin(self, capture: Capture, indices: list[int]) -> float:
         if not capture.has("prior_depth_file_path"):
             return self.default_margin_m
-        depths = np.concatenate([capture.prior_depth(i).ravel() for i in indices])
+        depths = np.concatenate([capture.prior_depth_as_depth(i).ravel() for i in indices])
         depths = depths[depths > 0]
         return float(np.percentile(depths, self.depth_percentile)) if depths.size else self.default_margin_m

@@ -86,28 +86,43 @@ class DriftConfig:
 
 @dataclass
 class DepthPriorConfig:
-    """The monocular depth prior: ``a_t * (distorted depth) + b_t``, larger = farther."""
+    """The monocular depth prior: ``a_t * f(distorted depth) + b_t`` with f(z) = z (``space``
+    "depth", larger = farther) or 1/z ("inverse", larger = nearer, as relative-depth networks).
 
+    The defaults are the ``typical`` level of ``lhgs.synth.prior_levels``, where each value's
+    source is given.
+    """
+
+    # What the prior is affine in: "depth" (z) or "inverse" (1/z); written to transforms.json
+    # as ``prior_depth_space``.
+    space: str = "depth"
     # Per-frame scale a_t, log-uniform in this range: relative-depth networks have no scale.
     scale_range: tuple[float, float] = (0.5, 2.0)
-    # Per-frame shift b_t, uniform in this range (prior units).
+    # Per-frame shift b_t of a depth-space prior, uniform in this range (prior units).
     shift_range: tuple[float, float] = (-0.5, 0.5)
+    # Per-frame shift b_t of an inverse-space prior, uniform in this range (prior units, 1/m
+    # before the scale): non-negative, as a network's disparity, so the prior stays positive.
+    inverse_shift_range: tuple[float, float] = (0.0, 0.2)
     # Largest relative error of the smooth low-frequency distortion (waves of at most one
-    # cycle per image): monocular depth bends planes by a few per cent.
-    lowfreq_rel: float = 0.03
+    # cycle per image): monocular depth bends planes by several per cent.
+    lowfreq_rel: float = 0.10
     # Largest per-object depth offset (metres, before scaling): objects float or sink a little.
-    object_offset_m: float = 0.03
-    # Std of the per-pixel noise relative to depth.
-    noise_rel: float = 0.005
-    # Gaussian sigma smearing depth edges, as a fraction of the image width (1 px at 160 px).
-    edge_blur_sigma_frac: float = 1.0 / 160.0
+    object_offset_m: float = 0.06
+    # Std of the per-pixel noise relative to depth (to 1/z in the inverse space).
+    noise_rel: float = 0.01
+    # Gaussian sigma smearing depth edges, as a fraction of the image width (1.5 px at 160 px).
+    edge_blur_sigma_frac: float = 1.5 / 160.0
 
     def validate(self) -> None:
+        if self.space not in ("depth", "inverse"):
+            raise ValueError(f"space = {self.space!r}: must be 'depth' or 'inverse'")
         lo, hi = self.scale_range
         if not 0 < lo <= hi:
             raise ValueError(f"scale_range = {self.scale_range}: need 0 < low <= high")
         if self.shift_range[0] > self.shift_range[1]:
             raise ValueError(f"shift_range = {self.shift_range}: need low <= high")
+        if not 0 <= self.inverse_shift_range[0] <= self.inverse_shift_range[1]:
+            raise ValueError(f"inverse_shift_range = {self.inverse_shift_range}: need 0 <= low <= high")
         if not 0 <= self.lowfreq_rel < 1:
             raise ValueError(f"lowfreq_rel = {self.lowfreq_rel}: must be in [0, 1)")
         require_non_negative(self, "object_offset_m", "noise_rel", "edge_blur_sigma_frac")
@@ -115,16 +130,17 @@ class DepthPriorConfig:
 
 @dataclass
 class NormalPriorConfig:
-    """The monocular normal prior: blurred true normals plus angular noise."""
+    """The monocular normal prior: blurred true normals plus angular noise (defaults: the
+    ``typical`` level of ``lhgs.synth.prior_levels``)."""
 
     # Mean angle between prior and true normals on flat surfaces (degrees): DSINE-like
-    # networks are off by a few degrees on walls.
-    noise_deg: float = 6.0
-    # Gaussian sigma of the blur, as a fraction of the image width (1 px at 160 px).
-    blur_sigma_frac: float = 1.0 / 160.0
+    # networks are off by several degrees on walls.
+    noise_deg: float = 8.0
+    # Gaussian sigma of the blur, as a fraction of the image width (1.5 px at 160 px).
+    blur_sigma_frac: float = 1.5 / 160.0
     # Correlation length (Gaussian sigma) of the noise, as a fraction of the image width:
     # network errors are smooth over a few pixels, not independent per pixel.
-    noise_corr_sigma_frac: float = 2.0 / 160.0
+    noise_corr_sigma_frac: float = 3.0 / 160.0
 
     def validate(self) -> None:
         if not 0 <= self.noise_deg < 60:
@@ -168,7 +184,7 @@ class SynthConfig:
         cfg = cls(
             exposure=ExposureConfig(strength=0.0, wb_walk_per_sqrt_s=0.0),
             drift=DriftConfig(translation_m_per_s=0.0, rotation_deg_per_s=0.0),
-            depth_prior=DepthPriorConfig(scale_range=(1.0, 1.0), shift_range=(0.0, 0.0), lowfreq_rel=0.0, object_offset_m=0.0, noise_rel=0.0, edge_blur_sigma_frac=0.0),
+            depth_prior=DepthPriorConfig(scale_range=(1.0, 1.0), shift_range=(0.0, 0.0), inverse_shift_range=(0.0, 0.0), lowfreq_rel=0.0, object_offset_m=0.0, noise_rel=0.0, edge_blur_sigma_frac=0.0),
             normal_prior=NormalPriorConfig(noise_deg=0.0, blur_sigma_frac=0.0, noise_corr_sigma_frac=0.0),
         )
         return dataclasses.replace(cfg, **overrides)

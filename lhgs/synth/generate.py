@@ -67,7 +67,7 @@ def generate(scene: str | Scene, out_dir: str | Path, config: SynthConfig | None
     priors = [draw_params(cfg.depth_prior, len(scene.primitives), rng) for _ in range(cfg.frames)]
     ae = AutoExposure(cfg.exposure, cfg.frames, dt, np.random.default_rng(wb_rng))
     frames = _frames(scene, cfg, intrinsics, true_c2w, device_c2w, dt, priors, ae, noise_seq.spawn(cfg.frames))
-    write_capture(root, intrinsics, frames, _scene_info(scene, cfg, radius, dt, priors))
+    write_capture(root, intrinsics, frames, _scene_info(scene, cfg, radius, dt, priors), cfg.depth_prior.space)
     return root
 
 
@@ -117,6 +117,7 @@ def _scene_info(scene: Scene, cfg: SynthConfig, radius_m: float, dt: float, prio
         # Object ids of the renders index this list (shell first: floor, ceiling, walls).
         "objects": scene.object_names(),
         "depth_prior": {
+            "space": cfg.depth_prior.space,
             "scale": [p.scale for p in priors],
             "shift": [p.shift for p in priors],
             "lowfreq_rel": cfg.depth_prior.lowfreq_rel,

@@ -68,7 +68,7 @@ def _views(capture: Capture, ids: list[int], max_width: int | None, needs: Needs
     if needs.prior_normal:
         views.prior_normals = _stack([_normal_cv(resize(capture.prior_normal(i), size)) for i in ids], (size[1], size[0], 3))
     if needs.prior_depth:
-        views.prior_depths = _stack([resize(capture.prior_depth(i), size) for i in ids], (size[1], size[0]))
+        views.prior_depths = _stack([resize(capture.prior_depth_as_depth(i), size) for i in ids], (size[1], size[0]))
     return views
 
 

@@ -4,12 +4,12 @@ points gathered so far and flattened onto a fitted 3D plane, and only newly obse
 added; the result is voxel-downsampled.
 
 Step 1 (one scale and shift per frame) is solved for all frames at once before the sequential
-pass (lhgs.init.global_alignment, from every overlapping pair and each frame's own planes):
+pass (lhgs.init.scaffold.global_alignment, from every overlapping pair and each frame's own planes):
 fitted frame by frame against the scaffold, each frame's error becomes the next one's
 reference and the scale random-walks over a sweep. The fit against the scaffold remains as a
 check: a frame whose overlap disagrees with its global alignment is not refined per plane.
 The scaffold lives in the device-pose frame. Its scale is searched so that the aligned frames
-agree with the metric device poses (lhgs.init.metric_scale); with ``metric_scale=False`` it is the
+agree with the metric device poses (lhgs.init.scaffold.metric_scale); with ``metric_scale=False`` it is the
 first training frame's prior (the paper's step 0). Frame 0's shift is corrected like every other
 frame's.
 """
@@ -27,27 +27,27 @@ from lhgs.data.capture import TRANSFORMS, Capture, Intrinsics
 from lhgs.errors import CaptureError
 from lhgs.geometry.convention import backproject_zdepth
 from lhgs.init.base import InitResult
-from lhgs.init.depth_alignment import (
+from lhgs.init.scaffold.depth_alignment import (
     AlignmentConfig,
     fit_l1_shift,
     fit_least_squares,
     is_singular,
 )
-from lhgs.init.global_alignment import (
+from lhgs.init.scaffold.global_alignment import (
     FrameView,
     GlobalAlignment,
     GlobalAlignmentConfig,
     align_frames,
 )
-from lhgs.init.metric_scale import MetricScaleConfig, estimate_metric_scale
-from lhgs.init.planar_shift import ShiftConfig, fit_planar_shift
-from lhgs.init.plane_consensus import (
+from lhgs.init.scaffold.metric_scale import MetricScaleConfig, estimate_metric_scale
+from lhgs.init.scaffold.planar_shift import ShiftConfig, fit_planar_shift
+from lhgs.init.scaffold.consensus import (
     Consensus,
     ConsensusConfig,
     SegmentedFrame,
     plane_consensus,
 )
-from lhgs.init.plane_lifting import (
+from lhgs.init.scaffold.lifting import (
     FrameInputs,
     FrameLift,
     Matches,
@@ -55,13 +55,14 @@ from lhgs.init.plane_lifting import (
     accepted_plane,
     lift_frame,
 )
-from lhgs.init.plane_segmentation import SegmentationConfig, segment_pixels, segment_planes
-from lhgs.init.prior_normals import facing_unit_normals
-from lhgs.init.scaffold_points import ScaffoldPoints
+from lhgs.init.scaffold.segmentation import SegmentationConfig, segment_pixels, segment_planes
+from lhgs.init.scaffold.inverse_shift import inverse_to_depth
+from lhgs.init.scaffold.prior_normals import facing_unit_normals
+from lhgs.init.scaffold.points import ScaffoldPoints
 from lhgs.init.voxel import downsample_to_count
-from lhgs.init.warp_alignment import WarpAlignmentConfig, refine_with_warps
-from lhgs.init.warp_planarity import PlaneSamples
-from lhgs.init.zbuffer import Projection, fill_gaps, pair_with_prior, project_points
+from lhgs.init.scaffold.warp.alignment import WarpAlignmentConfig, refine_with_warps
+from lhgs.init.scaffold.warp.planarity import PlaneSamples
+from lhgs.init.scaffold.zbuffer import Projection, fill_gaps, pair_with_prior, project_points
 from lhgs.registry import register
 
 
@@ -76,16 +77,16 @@ class PlaneScaffold:
     consensus: ConsensusConfig = field(default_factory=ConsensusConfig)
     metric: MetricScaleConfig = field(default_factory=MetricScaleConfig)
     # True searches the one global depth scale that makes the aligned frames agree with the
-    # metric device poses (lhgs.init.metric_scale): with a relative prior frame 0's scale is
+    # metric device poses (lhgs.init.scaffold.metric_scale): with a relative prior frame 0's scale is
     # arbitrary and the parallax is then inconsistent across every pair. False: frame 0's prior
     # sets the scale (the paper's step 0; right for a metric prior).
     metric_scale: bool = True
     # True refines all frames' scales and shifts jointly with a smooth warp per frame
-    # (lhgs.init.warp_alignment): one scale and shift per frame leave each frame's tilt, which
+    # (lhgs.init.scaffold.warp.alignment): one scale and shift per frame leave each frame's tilt, which
     # chained over a sweep drifts the scales by several per cent.
     warp_alignment: bool = True
     warp: WarpAlignmentConfig = field(default_factory=WarpAlignmentConfig)
-    # True lifts each segment onto its multi-view consensus plane (lhgs.init.plane_consensus, an
+    # True lifts each segment onto its multi-view consensus plane (lhgs.init.scaffold.consensus, an
     # extension of the paper's step 3: each frame's prior warp averaged over the frames that see
     # a plane) and realigns frames to those planes; False: the paper-literal per-frame planes,
     # refined against the scaffold (Eq. 2), for ablations.
@@ -184,16 +185,19 @@ class PlaneScaffold:
         """Frame i's prior, rays, normals, plane segments and own shift estimate (planar_shift)."""
         frame = capture.frames[i]
         intr = frame.intrinsics
+        reference = i == capture.train_indices[0]
+        rays = backproject_zdepth(np.ones((intr.height, intr.width)), intr.K()).reshape(-1, 3)
+        normals = _prior_normals(capture, i, rays) if use_planes else None
         prior = capture.prior_depth(i).astype(np.float64).ravel()
+        if capture.prior_depth_space == "inverse":
+            prior = self._inverse_to_depth(prior, rays, normals, reference, stats)
         positive = prior > 0
         stats.nonpositive_prior_pixels += int((~positive).sum())
-        if i == capture.train_indices[0] and not positive.any():
+        if reference and not positive.any():
             raise CaptureError(frame.maps["prior_depth_file_path"], f"frames[{i}].prior_depth_file_path", "no positive value", "the first training frame sets the scaffold's scale and needs positive prior depth")
-        rays = backproject_zdepth(np.ones((intr.height, intr.width)), intr.K()).reshape(-1, 3)
         singular = not positive.any() or is_singular(prior[positive], self.alignment.min_relative_spread)
-        normals, labels, planar = None, None, float("nan")
+        labels, planar = None, float("nan")
         if use_planes:
-            normals = _prior_normals(capture, i, rays)
             # Segmentation is invariant to the frame's scale and nearly so to its shift: segments
             # of the raw prior serve the shift estimate and the lifting alike.
             seg = segment_planes(rays * np.where(positive, prior, 0.0)[:, None], normals, positive, self.segmentation)
@@ -201,12 +205,23 @@ class PlaneScaffold:
             stats.tiny_segments += seg.tiny_segments
             fit = fit_planar_shift(prior, labels, rays, normals, self.planar_shift)
             cfg = self.planar_shift
-            if fit.trusted(cfg.min_reference_spread if i == capture.train_indices[0] else cfg.min_total_spread):
+            if fit.trusted(cfg.min_reference_spread if reference else cfg.min_total_spread):
                 planar = fit.shift
             else:
                 stats.frames_without_planar_shift += 1
         view = FrameView(np.where(positive, prior, 0.0).reshape(intr.height, intr.width), intr.K(), frame.viewmat, planar, bool(positive.any()))
         return _Frame(prior, positive, rays, normals, labels, view, singular, frame.viewmat)
+
+    def _inverse_to_depth(self, prior: np.ndarray, rays: np.ndarray, normals: np.ndarray | None, reference: bool,
+                          stats: _ScaffoldStats) -> np.ndarray:
+        """An inverse-space prior [P] as a depth-space one, its shift fitted in its own space
+        (lhgs.init.scaffold.inverse_shift); the rest of the scaffold treats it as any depth prior."""
+        cfg = self.planar_shift
+        found = inverse_to_depth(prior, rays, normals, self.segmentation, cfg,
+                                 cfg.min_reference_spread if reference else cfg.min_total_spread)
+        stats.inverse_frames_without_shift += not found.trusted
+        stats.inverse_unmapped_pixels += found.invalid_pixels
+        return found.depth
 
     def _align(self, views: list[FrameView], stats: _ScaffoldStats) -> GlobalAlignment:
         """Every frame's global scale and shift, at the metric scale when ``metric_scale``."""
@@ -218,7 +233,7 @@ class PlaneScaffold:
 
     def _unwarp(self, capture: Capture, frames: list[_Frame], solved: GlobalAlignment) -> GlobalAlignment:
         """Every frame's prior replaced by its warp-corrected, shifted one and its pose by the
-        centre-corrected one (lhgs.init.warp_alignment): depth is then its scale times that prior
+        centre-corrected one (lhgs.init.scaffold.warp.alignment): depth is then its scale times that prior
         (shift 0) for every later step."""
         times = [capture.frames[i].timestamp for i in capture.train_indices]
         segments = [seg for k, f in enumerate(frames) if solved.constrained[k] for seg in self._plane_samples(k, f, solved.scale[k], solved.shift[k])]
@@ -265,7 +280,7 @@ class PlaneScaffold:
 
     def _matches(self, proj: Projection, intr: Intrinsics, prior: np.ndarray, positive: np.ndarray, normals: np.ndarray | None) -> Matches:
         """Visible points paired with the frame's prior [P] (positive where ``positive`` [P]), as
-        lhgs.init.zbuffer.pair_with_prior pairs them; with prior normals [P, 3], a plane point
+        lhgs.init.scaffold.zbuffer.pair_with_prior pairs them; with prior normals [P, 3], a plane point
         more than the plane angle tolerance off its pixel's prior normal is dropped."""
         shape = (intr.height, intr.width)
         min_normal_cos = np.cos(np.radians(self.planes.max_normal_angle_deg))
@@ -321,6 +336,8 @@ class _ScaffoldStats:
     consensus_observations: int = 0  # (frame, segment) planes that took part
     nonpositive_prior_pixels: int = 0
     frames_without_planar_shift: int = 0  # too few oblique plane pixels: the pairs place their shift
+    inverse_frames_without_shift: int = 0  # inverse priors converted with b = 0 (no trusted planar fit)
+    inverse_unmapped_pixels: int = 0  # inverse-prior pixels with 0 < p <= b: no depth
     metric_scale: float = 1.0  # the global depth factor found (1: frame 0's prior scale kept)
     metric_inconsistency: float | None = None  # its mean capped |log depth ratio| over pairs
     points_before_downsample: int = 0

@@ -23,11 +23,11 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-from lhgs.init.depth_alignment import AlignmentConfig, fit_l1, fit_l1_shift, is_singular
+from lhgs.init.scaffold.depth_alignment import AlignmentConfig, fit_l1, fit_l1_shift, is_singular
 from lhgs.init.median import median
-from lhgs.init.plane_fit import Plane, fit_plane_huber, lift_onto_plane
-from lhgs.init.plane_lifting import PlaneConfig, accepted_plane
-from lhgs.init.plane_segmentation import segment_pixels
+from lhgs.init.scaffold.plane_fit import Plane, fit_plane_huber, lift_onto_plane
+from lhgs.init.scaffold.lifting import PlaneConfig, accepted_plane
+from lhgs.init.scaffold.segmentation import segment_pixels
 
 
 @dataclass(frozen=True)
@@ -54,7 +54,7 @@ class ConsensusConfig:
     # Huber IRLS steps; 5 settle the weights well below the warp.
     iterations: int = 5
     # Refit each frame's scale and shift to the consensus planes it sees, then the consensus.
-    # Off by default: after the scaffold's joint warp alignment (lhgs.init.warp_alignment) an
+    # Off by default: after the scaffold's joint warp alignment (lhgs.init.scaffold.warp.alignment) an
     # affine refit to a frame's few planes only undoes its warp correction (one frame's straight-on
     # wall leaves scale and shift degenerate; docs/benchmarks.md). Turn it on together with
     # ``PlaneScaffold.warp_alignment = False``: after the per-frame global alignment alone it helps.

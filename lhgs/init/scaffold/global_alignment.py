@@ -14,7 +14,7 @@ alpha_0 = 1: the first frame's prior sets the scale (PAPER_FACTS §1 step 0); th
 share one smooth prior warp, so a pair is one measurement, not thousands. Log ratios are scale-free: depth residuals instead would
 shrink with every alpha but the fixed one and pull the solution towards zero. Per-frame errors
 no longer add up frame after frame as in a chain of two-frame fits. The shifts b_t come from
-each frame's own planes (lhgs.init.planar_shift): pairs fix them only relative to each other,
+each frame's own planes (lhgs.init.scaffold.planar_shift): pairs fix them only relative to each other,
 not a shift common to all frames. The scale of all frames together is observable only weakly,
 through the metric translations, hence the gauge.
 """
@@ -27,7 +27,7 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-from lhgs.init.pair_samples import PairRatios, PairSamples
+from lhgs.init.scaffold.pair_samples import PairRatios, PairSamples
 
 
 @dataclass(frozen=True)
@@ -73,7 +73,7 @@ class GlobalAlignment:
 
 def align_frames(views: list[FrameView], cfg: GlobalAlignmentConfig, reference_scale: float = 1.0, samples: PairSamples | None = None) -> GlobalAlignment:
     """Per-frame scale and shift of ``views`` (capture order), frame 0's scale fixed at
-    ``reference_scale`` (1: its prior sets the scale; lhgs.init.metric_scale searches it).
+    ``reference_scale`` (1: its prior sets the scale; lhgs.init.scaffold.metric_scale searches it).
     ``samples``: ``pair_samples(views, cfg)``, passed in by callers that align many times."""
     count = len(views)
     samples = pair_samples(views, cfg) if samples is None else samples

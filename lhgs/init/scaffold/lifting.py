@@ -11,10 +11,10 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from lhgs.init.depth_alignment import AlignmentConfig, fit_l1, fit_l1_shift, is_singular
+from lhgs.init.scaffold.depth_alignment import AlignmentConfig, fit_l1, fit_l1_shift, is_singular
 from lhgs.init.median import median
-from lhgs.init.plane_fit import Plane, fit_plane, lift_onto_plane
-from lhgs.init.plane_segmentation import SegmentationConfig, segment_pixels, segment_planes
+from lhgs.init.scaffold.plane_fit import Plane, fit_plane, lift_onto_plane
+from lhgs.init.scaffold.segmentation import SegmentationConfig, segment_pixels, segment_planes
 
 
 @dataclass(frozen=True)

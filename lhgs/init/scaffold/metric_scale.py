@@ -6,7 +6,7 @@ s the metric camera offsets (0.2-0.3 m of the sweep's radius) are too large or t
 scene, and every overlapping pair sees a parallax inconsistency of about (1 - s_true / s) times
 its baseline over the depth; it varies across the image, so no per-frame scale or shift absorbs
 it. The scale is found as the reference scale alpha_0 whose global alignment
-(lhgs.init.global_alignment, re-solved at every candidate) leaves the smallest robust multi-view
+(lhgs.init.scaffold.global_alignment, re-solved at every candidate) leaves the smallest robust multi-view
 depth inconsistency: a profile search over one parameter, a coarse grid in log scale and then a
 golden-section refinement around its best point.
 """
@@ -17,8 +17,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from lhgs.init.global_alignment import FrameView, GlobalAlignment, GlobalAlignmentConfig, align_frames, pair_samples
-from lhgs.init.pair_samples import PairSamples
+from lhgs.init.scaffold.global_alignment import FrameView, GlobalAlignment, GlobalAlignmentConfig, align_frames, pair_samples
+from lhgs.init.scaffold.pair_samples import PairSamples
 
 _GOLDEN = (np.sqrt(5.0) - 1.0) / 2.0
 

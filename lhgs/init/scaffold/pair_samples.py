@@ -16,10 +16,10 @@ import numba
 import numpy as np
 
 from lhgs.geometry.convention import invert_rigid
-from lhgs.init.zbuffer import bilinear_at
+from lhgs.init.scaffold.zbuffer import bilinear_at
 
 if TYPE_CHECKING:
-    from lhgs.init.global_alignment import FrameView
+    from lhgs.init.scaffold.global_alignment import FrameView
 
 
 @dataclass

@@ -74,43 +74,58 @@ class ShiftFit:
 def fit_planar_shift(prior: np.ndarray, labels: np.ndarray, rays: np.ndarray, normals: np.ndarray, cfg: ShiftConfig) -> ShiftFit:
     """Shift b of one frame's prior [P] from its plane segments ``labels`` [P] (-1: none), with
     camera rays [P, 3] (z = 1) and unit prior normals [P, 3] facing the camera."""
-    pix = np.flatnonzero(labels >= 0)[:: cfg.pixel_step]
-    if pix.size == 0:
+    found = oblique_plane_pixels(labels, rays, normals, cfg)
+    if found is None:
         return ShiftFit(0.0, 0.0, True, 0)
-    seg = labels[pix]
-    count = int(seg.max()) + 1
-    sums = np.stack([np.bincount(seg, normals[pix, k], count) for k in range(3)], axis=1)
-    plane_normals = sums / np.maximum(np.linalg.norm(sums, axis=1, keepdims=True), 1e-12)
-    g = (rays[pix] * plane_normals[seg]).sum(1)  # n_s . r(u), negative: the normal faces the camera
-    weights = np.ones(pix.size)
-    spread_ok = _relative_spread(g, seg, weights, count) >= cfg.min_ray_spread
-    keep = spread_ok[seg]
-    if not keep.any():
-        return ShiftFit(0.0, 0.0, True, 0)
-    g, seg, d, weights = g[keep], seg[keep], prior[pix[keep]], weights[keep]
+    pix, g, seg, count = found
+    d = prior[pix]
+    weights = np.ones(g.size)
     y = g * d
     shift, rel = 0.0, np.empty(g.size)
     for _ in range(cfg.iterations):
         shift = _irls_step(g, y, seg, weights, count, rel)
         weights = huber_weights(rel, cfg.huber_rel)
-    total = float(np.sqrt((_demean(g, seg, np.ones_like(g), count) ** 2).mean()) / np.abs(g).mean())
     consistent = float((d + shift <= 0).mean()) <= cfg.max_nonpositive_share
-    return ShiftFit(shift, total, consistent, int(np.unique(seg).size))
+    return ShiftFit(shift, pooled_spread(g, seg, count), consistent, int(np.unique(seg).size))
 
 
-def _group_mean(x: np.ndarray, seg: np.ndarray, w: np.ndarray, count: int) -> np.ndarray:
+def oblique_plane_pixels(labels: np.ndarray, rays: np.ndarray, normals: np.ndarray,
+                         cfg: ShiftConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray, int] | None:
+    """The plane pixels a shift fit uses: (pixel indices [M], g = n_s . r [M], segment [M], segment
+    count), every ``pixel_step``-th of the segments whose spread of g reaches ``min_ray_spread``;
+    None if there is none. n_s is the segment's mean prior normal (negative g: it faces the camera)."""
+    pix = np.flatnonzero(labels >= 0)[:: cfg.pixel_step]
+    if pix.size == 0:
+        return None
+    seg = labels[pix]
+    count = int(seg.max()) + 1
+    sums = np.stack([np.bincount(seg, normals[pix, k], count) for k in range(3)], axis=1)
+    plane_normals = sums / np.maximum(np.linalg.norm(sums, axis=1, keepdims=True), 1e-12)
+    g = (rays[pix] * plane_normals[seg]).sum(1)
+    keep = (relative_spread(g, seg, np.ones(pix.size), count) >= cfg.min_ray_spread)[seg]
+    if not keep.any():
+        return None
+    return pix[keep], g[keep], seg[keep], count
+
+
+def pooled_spread(g: np.ndarray, seg: np.ndarray, count: int) -> float:
+    """The within-segment std of g [M] relative to its mean magnitude: how well the fit is conditioned."""
+    return float(np.sqrt((_demean(g, seg, np.ones_like(g), count) ** 2).mean()) / np.abs(g).mean())
+
+
+def group_mean(x: np.ndarray, seg: np.ndarray, w: np.ndarray, count: int) -> np.ndarray:
     """[count] weighted mean of x [N] per segment."""
     return np.bincount(seg, w * x, count) / np.maximum(np.bincount(seg, w, count), 1e-30)
 
 
 def _demean(x: np.ndarray, seg: np.ndarray, w: np.ndarray, count: int) -> np.ndarray:
-    return x - _group_mean(x, seg, w, count)[seg]
+    return x - group_mean(x, seg, w, count)[seg]
 
 
-def _relative_spread(x: np.ndarray, seg: np.ndarray, w: np.ndarray, count: int) -> np.ndarray:
+def relative_spread(x: np.ndarray, seg: np.ndarray, w: np.ndarray, count: int) -> np.ndarray:
     """[count] std / |mean| of x [N] per segment."""
-    mean = _group_mean(x, seg, w, count)
-    var = _group_mean(x * x, seg, w, count) - mean * mean
+    mean = group_mean(x, seg, w, count)
+    var = group_mean(x * x, seg, w, count) - mean * mean
     return np.sqrt(np.maximum(var, 0.0)) / np.maximum(np.abs(mean), 1e-12)
 
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from lhgs.init.base import PointCloud
-from lhgs.init.plane_lifting import FrameLift
+from lhgs.init.scaffold.lifting import FrameLift
 
 
 class ScaffoldPoints:

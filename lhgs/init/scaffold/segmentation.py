@@ -17,7 +17,7 @@ import numba
 import numpy as np
 
 from lhgs.config import require_positive
-from lhgs.init.mean_shift import assign_to_modes, mean_shift_modes
+from lhgs.init.scaffold.mean_shift import assign_to_modes, mean_shift_modes
 
 
 @dataclass(frozen=True)

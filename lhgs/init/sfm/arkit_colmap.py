@@ -19,7 +19,7 @@ import pycolmap
 from lhgs.data.capture import Capture
 from lhgs.errors import InitError
 from lhgs.init.base import InitResult, PointCloud
-from lhgs.init.features import FeatureConfig, MatchedFeatures, image_name, match_frames
+from lhgs.init.sfm.features import FeatureConfig, MatchedFeatures, image_name, match_frames
 from lhgs.registry import register
 
 NAME = "arkit_colmap"

@@ -15,7 +15,7 @@ import numpy as np
 from scipy.optimize import least_squares
 from scipy.spatial.transform import Rotation
 
-from lhgs.init.sphere_camera import E_Z
+from lhgs.init.sfm.sphere_camera import E_Z
 
 # Keeps the Sampson denominator positive when the optical axes coincide (E = 0).
 _EPS = 1e-18

@@ -22,7 +22,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from lhgs.init.huber import huber_cost, huber_weights
-from lhgs.init.sphere_camera import E_Z, project
+from lhgs.init.sfm.sphere_camera import E_Z, project
 
 # LM damping: start, bounds and the factor it changes by after a rejected/accepted step.
 _LAMBDA_START, _LAMBDA_MIN, _LAMBDA_MAX, _LAMBDA_FACTOR = 1e-3, 1e-9, 1e9, 10.0

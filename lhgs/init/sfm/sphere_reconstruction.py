@@ -16,12 +16,12 @@ import numpy as np
 from scipy.optimize import least_squares
 from scipy.spatial.transform import Rotation
 
-from lhgs.init import relative_rotation
-from lhgs.init.rotation_averaging import average_rotations
-from lhgs.init.sphere_bundle import Observations, bundle_adjust, reprojection_px
-from lhgs.init.sphere_camera import centres, to_camera
-from lhgs.init.tracks import Tracks, build_tracks
-from lhgs.init.triangulation import triangulate_rays
+from lhgs.init.sfm import relative_rotation
+from lhgs.init.sfm.rotation_averaging import average_rotations
+from lhgs.init.sfm.sphere_bundle import Observations, bundle_adjust, reprojection_px
+from lhgs.init.sfm.sphere_camera import centres, to_camera
+from lhgs.init.sfm.tracks import Tracks, build_tracks
+from lhgs.init.sfm.triangulation import triangulate_rays
 
 Matches = dict[tuple[int, int], np.ndarray]  # (i < j) -> [K, 2] keypoint indices
 

@@ -25,9 +25,9 @@ import numpy as np
 from lhgs.data.capture import Capture
 from lhgs.errors import InitError
 from lhgs.init.base import InitResult, PointCloud
-from lhgs.init.features import FeatureConfig, MatchedFeatures, match_frames, normalized_keypoints, shared_intrinsics
-from lhgs.init.sphere_camera import fit_sphere, sphere_viewmats
-from lhgs.init.sphere_reconstruction import SphereReconstruction, SphereSolverConfig, reconstruct, register_frame
+from lhgs.init.sfm.features import FeatureConfig, MatchedFeatures, match_frames, normalized_keypoints, shared_intrinsics
+from lhgs.init.sfm.sphere_camera import fit_sphere, sphere_viewmats
+from lhgs.init.sfm.sphere_reconstruction import SphereReconstruction, SphereSolverConfig, reconstruct, register_frame
 from lhgs.registry import register
 
 NAME = "spherical_sfm"

@@ -1,17 +1,17 @@
 """Joint refinement of every frame's depth alignment, with a smooth per-frame warp and a
 correction of the device camera centres.
 
-The global alignment (lhgs.init.global_alignment) gives each frame one scale and takes its shift
+The global alignment (lhgs.init.scaffold.global_alignment) gives each frame one scale and takes its shift
 from the frame's own planes. Here every frame's depth is
 
     z_t(u) = alpha_t * exp(c_t(u)) * (D_t(u) + b_t),
 
-with c_t a smooth warp (lhgs.init.warp_field), and its camera centre is the device's plus a
+with c_t a smooth warp (lhgs.init.scaffold.warp.field), and its camera centre is the device's plus a
 correction d_t (metres, world axes). All frames' log alpha_t, b_t, d_t and warp nodes are solved
-together from every pixel sample of every overlapping pair (lhgs.init.pair_samples): the log
+together from every pixel sample of every overlapping pair (lhgs.init.scaffold.pair_samples): the log
 depth ratio of a pixel of frame i carried into frame j against frame j's depth there, robust
 (Huber), each pair weighing the same; and from the flatness of each frame's planes
-(lhgs.init.warp_planarity). Why each part:
+(lhgs.init.scaffold.warp.planarity). Why each part:
 
 - the warp: one scale per frame leaves each frame's left-to-right tilt, and chained over the
   overlaps of a sweep the tilts add up to a drift of the scales by several per cent;
@@ -39,16 +39,16 @@ import numpy as np
 from scipy.linalg import cho_factor, cho_solve
 
 from lhgs.config import require_positive
-from lhgs.init.global_alignment import (
+from lhgs.init.scaffold.global_alignment import (
     FrameView,
     GlobalAlignment,
     GlobalAlignmentConfig,
     pair_samples,
 )
-from lhgs.init.warp_field import WarpGrid
-from lhgs.init.warp_pairs import PairGeometry, PairTerm
-from lhgs.init.warp_planarity import Planarity, PlaneSamples
-from lhgs.init.warp_unknowns import CENTRE, HEAD, LOG_SCALE, SHIFT
+from lhgs.init.scaffold.warp.field import WarpGrid
+from lhgs.init.scaffold.warp.pairs import PairGeometry, PairTerm
+from lhgs.init.scaffold.warp.planarity import Planarity, PlaneSamples
+from lhgs.init.scaffold.warp.unknowns import CENTRE, HEAD, LOG_SCALE, SHIFT
 
 
 
@@ -151,7 +151,7 @@ class WarpedAlignment:
 def refine_with_warps(views: list[FrameView], solved: GlobalAlignment, align_cfg: GlobalAlignmentConfig, cfg: WarpAlignmentConfig, times_s: np.ndarray | None = None, segments: list[PlaneSamples] | None = None, fix_reference: bool = False) -> WarpedAlignment:
     """The joint refinement of ``solved`` (frames in capture order, taken at ``times_s`` [F]
     seconds; None: ``frame_interval_s`` apart) with a warp and a centre correction per frame;
-    ``segments``: the frames' plane pixels, kept flat (lhgs.init.warp_planarity).
+    ``segments``: the frames' plane pixels, kept flat (lhgs.init.scaffold.warp.planarity).
     ``fix_reference``: frame 0's depth is the scaffold's reference as it is (its scale, shift
     and warp held; the paper's step 0) instead of the gauge holding the frames' mean depth."""
     count = len(views)

@@ -1,4 +1,4 @@
-"""The pair term of the joint warp alignment (lhgs.init.warp_alignment): every sample of every
+"""The pair term of the joint warp alignment (lhgs.init.scaffold.warp.alignment): every sample of every
 overlapping pair, a pixel of frame i carried into frame j, compared with frame j's depth where it
 lands, as the log depth ratio
 
@@ -17,11 +17,11 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from lhgs.init.global_alignment import FrameView
+from lhgs.init.scaffold.global_alignment import FrameView
 from lhgs.init.huber import huber_cost, huber_weights
-from lhgs.init.pair_samples import PairRows, PairSamples
-from lhgs.init.warp_field import WarpGrid
-from lhgs.init.warp_unknowns import CENTRE, CENTRE_START, HEAD, LOG_SCALE, SHIFT
+from lhgs.init.scaffold.pair_samples import PairRows, PairSamples
+from lhgs.init.scaffold.warp.field import WarpGrid
+from lhgs.init.scaffold.warp.unknowns import CENTRE, CENTRE_START, HEAD, LOG_SCALE, SHIFT
 
 
 def bilinear_per_frame(grids: list[WarpGrid], frames: np.ndarray, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -20,7 +20,7 @@ import numba
 import numpy as np
 
 from lhgs.init.huber import huber_cost, huber_weights
-from lhgs.init.warp_field import WarpGrid
+from lhgs.init.scaffold.warp.field import WarpGrid
 
 
 @dataclass
