@@ -53,6 +53,18 @@ def test_search_on_another_grid_finds_the_same_scale(scaled):
     assert found.inconsistency < 0.2 * off.inconsistency
 
 
+def test_a_fixed_factor_replaces_the_search(scaled):
+    capture, _ = scaled
+    # The true factor given: the scaffold is metric without searching; a wrong one is used as given.
+    stats = PlaneScaffold(metric=MetricScaleConfig(fixed=1.0 / PRIOR_FACTOR)).run(capture).stats
+    assert stats["metric_scale"] == 1.0 / PRIOR_FACTOR
+    np.testing.assert_allclose(stats["frame_scale"][0], 1.0 / PRIOR_FACTOR, rtol=1e-4)  # the warps refine it a little
+    wrong = PlaneScaffold(metric=MetricScaleConfig(fixed=0.3)).run(capture).stats
+    assert wrong["metric_scale"] == 0.3 and wrong["frame_scale"][0] == pytest.approx(0.3, rel=1e-2)
+    with pytest.raises(ValueError, match="fixed = -1"):
+        MetricScaleConfig(fixed=-1.0).validate()
+
+
 def test_golden_section_finds_a_parabola_minimum():
     assert _golden_section(lambda x: (x - 0.3) ** 2, -1.0, 2.0, 30) == pytest.approx(0.3, abs=1e-5)
 

@@ -50,6 +50,10 @@ class MetricScaleConfig:
     # their per-frame scales (the profile is flat to the sampling noise of about 1e-4 on the
     # exact box room), and a flat profile's minimum is noise. Real scenes gain about 1e-2.
     min_gain: float = 1e-3
+    # A global depth factor to use instead of searching (frame 0's prior times it is metric),
+    # for studies of what the scale error costs (the true factor of a synthetic capture is
+    # 1 / its frame 0 prior scale); None searches.
+    fixed: float | None = None
 
     def validate(self) -> None:
         if not 0 < self.min_scale < self.max_scale:
@@ -58,6 +62,8 @@ class MetricScaleConfig:
             raise ValueError("grid_points must be >= 3, refine_steps >= 0 and search_pixel_stride >= 1")
         if self.residual_cap <= 0 or self.covisibility_gate_rel <= 0 or self.min_gain < 0:
             raise ValueError("residual_cap and covisibility_gate_rel must be positive, min_gain >= 0")
+        if self.fixed is not None and not self.fixed > 0:
+            raise ValueError(f"fixed = {self.fixed}: a depth factor must be positive")
 
 
 @dataclass
@@ -70,6 +76,8 @@ class MetricScale:
 
 def estimate_metric_scale(views: list[FrameView], align_cfg: GlobalAlignmentConfig, cfg: MetricScaleConfig) -> MetricScale:
     """The reference scale of ``views`` (capture order) that best agrees with the metric poses."""
+    if cfg.fixed is not None:
+        return MetricScale(cfg.fixed, align_frames(views, align_cfg, cfg.fixed), float("nan"), 0)
     # The pairs' pixels and rays do not depend on the scale: sampled once for every candidate.
     search_cfg = replace(align_cfg, pixel_stride=cfg.search_pixel_stride)
     samples = pair_samples(views, search_cfg)
