@@ -74,13 +74,19 @@ def _facing_sign(means, centres, n, c, a0, a1, a2):
     return np.float32(-1.0) if facing < 0.0 else np.float32(1.0)
 
 
+@numba.njit(cache=True, inline="always")
+def _axis(quats, scales, n):
+    """World-frame axis (a0, a1, a2) of Gaussian ``n``'s smallest scale, before the facing flip."""
+    w, x, y, z, _ = _unit(quats, n)
+    return _column(w, x, y, z, _shortest(scales, n))
+
+
 @numba.njit(cache=True, parallel=True)
 def _forward(quats, scales, means, rotations, centres, out):
     N, C = means.shape[0], centres.shape[0]
     for chunk in numba.prange((N + CHUNK - 1) // CHUNK):
         for n in range(chunk * CHUNK, min(N, (chunk + 1) * CHUNK)):
-            w, x, y, z, _ = _unit(quats, n)
-            a0, a1, a2 = _column(w, x, y, z, _shortest(scales, n))
+            a0, a1, a2 = _axis(quats, scales, n)
             for c in range(C):
                 s = _facing_sign(means, centres, n, c, a0, a1, a2)
                 for i in range(3):
@@ -126,8 +132,7 @@ def _backward_rotations(quats, scales, means, centres, v_out, v_rotations):
     for chunk in numba.prange(n_chunks):
         acc = partial[chunk]
         for n in range(chunk * CHUNK, min(N, (chunk + 1) * CHUNK)):
-            w, x, y, z, _ = _unit(quats, n)
-            a0, a1, a2 = _column(w, x, y, z, _shortest(scales, n))
+            a0, a1, a2 = _axis(quats, scales, n)
             for c in range(C):
                 s = _facing_sign(means, centres, n, c, a0, a1, a2)
                 for i in range(3):
