@@ -36,6 +36,15 @@ class GaussianInitConfig:
     # Floor on the neighbour distance (metres): duplicate points would otherwise give a zero
     # scale, whose log is -inf once a trainer optimises log-scales.
     min_scale_m: float = 1e-6
+    # In-plane scales of a planar Gaussian as a multiple of the neighbour scale: 1 (LighthouseGS,
+    # 3DGS's size); GeoGaussian's sqrt(d^2 / 2) is 1/sqrt(2).
+    in_plane_scale: float = 1.0
+    # Largest neighbour scale (metres) of a planar Gaussian before in_plane_scale; None: none.
+    # GeoGaussian clamps d^2 to 0.01, i.e. 0.1 in its (COLMAP) units.
+    max_plane_scale_m: float | None = None
+    # The DC colour: "rgb" from the point colours (3DGS, gsplat), "zero" (GeoGaussian: SH DC 0,
+    # a mid grey once rendered).
+    sh_dc: str = "rgb"
 
     def validate(self) -> None:
         if self.sh_degree < 0 or self.neighbours < 1:
@@ -44,6 +53,10 @@ class GaussianInitConfig:
             raise ValueError(f"opacity = {self.opacity}: must lie in (0, 1)")
         if self.normal_scale_m <= 0 or self.min_scale_m <= 0 or not 0 < self.max_normal_ratio < 1:
             raise ValueError("normal_scale_m and min_scale_m must be positive, max_normal_ratio in (0, 1)")
+        if self.in_plane_scale <= 0 or (self.max_plane_scale_m is not None and self.max_plane_scale_m <= 0):
+            raise ValueError("in_plane_scale and max_plane_scale_m must be positive")
+        if self.sh_dc not in ("rgb", "zero"):
+            raise ValueError(f"sh_dc = {self.sh_dc!r}: must be 'rgb' or 'zero'")
 
 
 @dataclass
@@ -56,6 +69,7 @@ class GaussianParams:
     opacities: torch.Tensor  # [N] in (0, 1)
     sh0: torch.Tensor  # [N, 1, 3] DC spherical-harmonic coefficients
     shN: torch.Tensor  # [N, (sh_degree + 1)^2 - 1, 3] higher bands, zero
+    planar: torch.Tensor | None = None  # [N] bool: initialized flat on a plane (rotation's third axis the normal)
 
 
 def rgb_to_sh(rgb: np.ndarray) -> np.ndarray:
@@ -95,7 +109,9 @@ def init_gaussians(points: PointCloud, cfg: GaussianInitConfig = GaussianInitCon
         unit = normals[planar] / np.linalg.norm(normals[planar], axis=1, keepdims=True)
         bases = torch.as_tensor(plane_bases(unit.astype(np.float64)))
         quats[planar] = rotation_matrix_to_quaternion(bases).numpy()  # (w, x, y, z)
-        scales[planar, 2] = np.minimum(cfg.normal_scale_m, cfg.max_normal_ratio * scale[planar])
+        in_plane = scale[planar] if cfg.max_plane_scale_m is None else np.minimum(scale[planar], cfg.max_plane_scale_m)
+        scales[planar, :2] = cfg.in_plane_scale * in_plane[:, None]
+        scales[planar, 2] = np.minimum(cfg.normal_scale_m, cfg.max_normal_ratio * scales[planar, 0])
     num_rest = (cfg.sh_degree + 1) ** 2 - 1
 
     def tensor(a: np.ndarray) -> torch.Tensor:
@@ -106,6 +122,8 @@ def init_gaussians(points: PointCloud, cfg: GaussianInitConfig = GaussianInitCon
         quats=tensor(quats),
         scales=tensor(scales),
         opacities=torch.full((n,), cfg.opacity, dtype=torch.float32),
-        sh0=tensor(rgb_to_sh(np.asarray(points.colors, dtype=np.float64))[:, None, :]),
+        sh0=tensor(rgb_to_sh(np.asarray(points.colors, dtype=np.float64))[:, None, :]) if cfg.sh_dc == "rgb"
+        else torch.zeros((n, 1, 3), dtype=torch.float32),
         shN=torch.zeros((n, num_rest, 3), dtype=torch.float32),
+        planar=torch.as_tensor(planar),
     )

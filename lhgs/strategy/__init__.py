@@ -3,7 +3,8 @@ hyperparameters in a config dataclass, running state in a separate dict from
 ``initialize_state``, and two hooks around backward that take the step context.
 
 Entries: ``adc`` (3DGS adaptive density control), ``stable`` (ADC plus LighthouseGS's stable
-pruning) and ``off`` (a fixed set of Gaussians). ``absgrad`` is a flag of ``adc`` and ``stable``.
+pruning), ``geometric`` (ADC with GeoGaussian's tangent-plane clones) and ``off`` (a fixed set
+of Gaussians). ``absgrad`` is a flag of ``adc`` and ``stable``.
 """
 
-from lhgs.strategy import adc, off, stable  # noqa: F401  (import registers the entries)
+from lhgs.strategy import adc, geometric, off, stable  # noqa: F401  (import registers the entries)

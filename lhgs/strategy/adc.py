@@ -144,13 +144,18 @@ class ADC:
         clone, split = high & small, high & ~small
         n_clone, n_split = int(clone.sum()), int(split.sum())
         if n_clone:
+            n_before = len(model)
             surgery.duplicate(model, clone, state)
+            self._place_clones(ctx, torch.arange(n_before, len(model)))
             # The clones are appended after the originals and are not split.
             split = torch.cat([split, split.new_zeros(n_clone)])
         if n_split:
             surgery.split(model, split, state, ctx.generator, n_children=SPLIT_CHILDREN, shrink=SPLIT_SHRINK,
                           revised_opacity=self.revised_opacity)
         return n_clone, n_split
+
+    def _place_clones(self, ctx: StepContext, clones: Tensor) -> None:
+        """Move the fresh clones (indices [M]); 3DGS leaves a clone on its parent."""
 
     def _low_opacity_mask(self, ctx: StepContext) -> Tensor:
         """[N] bool: opacity below ``prune_opa``."""

@@ -46,7 +46,7 @@ class Render:
 class Priors:
     """Monocular priors of the rendered views, where some module uses them (else None)."""
 
-    depth: Tensor | None = None  # [C, H, W] the depth prior as stored (its own space and units; no term reads it yet)
+    depth: Tensor | None = None  # [C, H, W] the depth prior in the depth space (Capture.prior_depth_as_depth; no term reads it yet)
     normal: Tensor | None = None  # [C, H, W, 3] unit normals, camera frame, OpenCV axes, facing the camera
 
 

@@ -70,7 +70,8 @@ def train(capture: Capture, cfg: TrainConfig, on_curve: CurveHook | None = None,
     init, hit = load_or_run(capture, modules.init)
     init_s = time.perf_counter() - init_start
     scale = cfg.scene_scale or scene_scale(train_views.cameras.viewmats)
-    model = GaussianModel.from_params(init_gaussians(init.points, cfg.gaussians), cfg.optim, scale)
+    start = init_gaussians(init.points, cfg.gaussians)
+    model = GaussianModel.from_params(start, cfg.optim, scale)
     if init.viewmats is not None:  # an init that estimates its own poses replaces the device poses
         train_views.cameras.viewmats = torch.as_tensor(init.viewmats[train_views.frame_ids], dtype=torch.float32)
     n_train = len(train_views.frame_ids)
@@ -79,6 +80,9 @@ def train(capture: Capture, cfg: TrainConfig, on_curve: CurveHook | None = None,
     strategy = modules.strategy
     state = strategy.initialize_state(scale)
     state["synthetic"] = scene.synthetic
+    # [N] bool, kept in step by the surgery: which Gaussians started flat on a plane (GeoGaussian's
+    # planar points; what its densification and plane terms act on).
+    state["planar"] = start.planar
     clock = Clock(cfg.steps)
     watch = Stopwatch()
     trained = Trained(model, pose, tone, scene, modules, 0.0, init_s, hit, stage_s=watch.seconds, strategy_state=state)

@@ -1,0 +1,60 @@
+"""The planar neighbourhoods of GeoGaussian's plane terms: for each planar Gaussian its k nearest
+planar Gaussians (k = 4) whose normals agree with its own (cos > 1 - ``max_normal_gap``), and
+every Gaussian's normal, the world axis of its smallest scale.
+
+The neighbour table is recomputed when the set of Gaussians changes and every 3000 paper steps
+(GeoGaussian recomputes its KNN after each densification and every 3000 iterations after
+densification ends): it is cached in the step state under a key whose value is not a
+per-Gaussian tensor, so the surgery leaves it alone, with the Gaussian count, the step of the
+latest refine and the 3000-step period it was built for.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from scipy.spatial import cKDTree
+from torch import Tensor
+
+from lhgs.render.covariance import quat_to_rotmat
+from lhgs.train.context import StepContext
+
+CACHE = "planar_neighbours"
+# Paper steps between rebuilds while the set of Gaussians stays the same (GeoGaussian's 3000).
+REFRESH_PAPER_STEPS = 3000
+
+
+def gaussian_normals(quats: Tensor, scales: Tensor) -> Tensor:
+    """[N, 3] unit world axes of the smallest scale of Gaussians (quats [N, 4], scales [N, 3])."""
+    rot = quat_to_rotmat(quats)
+    shortest = scales.argmin(dim=1)
+    return rot.gather(2, shortest[:, None, None].expand(-1, 3, 1))[..., 0]
+
+
+def planar_neighbours(ctx: StepContext, k: int, max_normal_gap: float) -> tuple[Tensor, Tensor]:
+    """(centres [M], neighbours [M, k]) indices of the planar Gaussians with k agreeing planar
+    neighbours; both empty when there are none (a scene without planes, or too few)."""
+    model, state = ctx.model, ctx.state
+    refine = (state.get("last_refine") or {}).get("step")
+    key = (len(model), refine, int(ctx.clock.paper(ctx.step) // REFRESH_PAPER_STEPS), k, max_normal_gap)
+    cached = state.get(CACHE)
+    if cached is not None and cached[0] == key:
+        return cached[1], cached[2]
+    centres, table = _build(model.means.detach(), gaussian_normals(model.quats.detach(), model.scales.detach()),
+                            state.get("planar"), k, max_normal_gap)
+    state[CACHE] = (key, centres, table)
+    return centres, table
+
+
+def _build(means: Tensor, normals: Tensor, planar: Tensor | None, k: int, max_normal_gap: float) -> tuple[Tensor, Tensor]:
+    empty = torch.zeros(0, dtype=torch.long), torch.zeros((0, k), dtype=torch.long)
+    if planar is None or int(planar.sum()) <= k:
+        return empty
+    idx = planar.nonzero().squeeze(1)
+    points = means[idx].numpy().astype(np.float64)
+    _, nn = cKDTree(points).query(points, k=k + 1)  # the first is the point itself
+    nn = torch.as_tensor(nn[:, 1:], dtype=torch.long)  # [M, k] positions in idx
+    n = normals[idx]
+    agree = (n[:, None, :] * n[nn]).sum(-1).abs() > 1.0 - max_normal_gap  # normals' sign is arbitrary
+    keep = agree.all(dim=1)
+    return idx[keep], idx[nn[keep]]
