@@ -69,6 +69,8 @@ class ADC:
     absgrad: bool = False
     # Split children keep the parent's combined opacity (gsplat's experimental option).
     revised_opacity: bool = False
+    # Only Gaussians more opaque than this grow (DNGaussian's split_opacity_thresh 0.1; 3DGS: 0).
+    grow_min_opacity: float = 0.0
     # Most Gaussians growth may reach (the highest mean gradients grow first); None: no cap, as
     # 3DGS. The cpu profile sets one: a 2-core CPU cannot step the millions 3DGS grows to.
     max_gaussians: int | None = None
@@ -76,7 +78,7 @@ class ADC:
     def validate(self) -> None:
         require_positive(self, "refine_every", "reset_every", "prune_opa", "grow_grad2d", "grow_grad2d_synthetic",
                          "grow_scale3d", "prune_scale3d")
-        require_non_negative(self, "refine_start")
+        require_non_negative(self, "refine_start", "grow_min_opacity")
         require_positive(self, "max_gaussians")
         if self.refine_stop < self.refine_start:
             raise ValueError(f"refine_stop = {self.refine_stop}: must be >= refine_start = {self.refine_start}")
@@ -139,7 +141,8 @@ class ADC:
         """Clone the small and split the large Gaussians with a high mean gradient: (cloned, split)."""
         model, state = ctx.model, ctx.state
         mean_grad = state["grad2d"] / state["count"].clamp_min(1)  # [N]
-        high = _within_budget(mean_grad, mean_grad > self.grad_threshold(state), (self.max_gaussians or 2**62) - len(model))
+        eligible = (mean_grad > self.grad_threshold(state)) & (model.opacities > self.grow_min_opacity)
+        high = _within_budget(mean_grad, eligible, (self.max_gaussians or 2**62) - len(model))
         small = model.scales.max(dim=-1).values <= self.grow_scale3d * state["scene_scale"]
         clone, split = high & small, high & ~small
         n_clone, n_split = int(clone.sum()), int(split.sum())

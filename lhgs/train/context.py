@@ -8,7 +8,7 @@ the loop never branches on a module's type.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Callable
 
 import torch
 from torch import Tensor
@@ -64,3 +64,6 @@ class StepContext:
     state: dict[str, Any] = field(default_factory=dict)  # the strategy's running state
     generator: torch.Generator = field(default_factory=torch.Generator)
     losses: dict[str, Tensor] = field(default_factory=dict)  # weighted terms, for the log
+    # Render this step's views again with some activated tensors replaced (render_views'
+    # ``replace``) and the channels of ``needs``: a term's own pass (DNGaussian's depth passes).
+    rerender: Callable[..., Render] | None = None

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from functools import reduce
+from functools import partial, reduce
 from contextlib import contextmanager
 from typing import Callable, Iterator
 
@@ -104,7 +104,9 @@ def train(capture: Capture, cfg: TrainConfig, on_curve: CurveHook | None = None,
         render.image = tone(render.raw_image, ids)
         watch.lap("render")
         ctx = StepContext(step, clock, model, ids, Cameras(viewmats, cams.Ks[ids], cams.width, cams.height), cams,
-                          train_views.images[ids], render, _priors(train_views, ids), state, generator)
+                          train_views.images[ids], render, _priors(train_views, ids), state, generator,
+                          rerender=partial(render_views, model, viewmats, cams.Ks[ids], cams.width, cams.height,
+                                           modules.backend, model.active_sh_degree(clock.paper(step))))
         strategy.step_pre_backward(ctx)
         ctx.losses = {name: term.weight * term.loss(ctx) for name, term in modules.regularizers.items() if term.weight}
         loss = sum(ctx.losses.values())

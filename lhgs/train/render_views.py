@@ -15,20 +15,29 @@ from lhgs.train.context import Render
 
 
 def render_views(model: GaussianModel, viewmats: Tensor, Ks: Tensor, width: int, height: int,
-                 backend: RendererConfig, sh_degree: int, needs: Needs = Needs(), absgrad: bool = False) -> Render:
+                 backend: RendererConfig, sh_degree: int, needs: Needs = Needs(), absgrad: bool = False,
+                 replace: dict[str, Tensor] | None = None) -> Render:
     """Render C views (``viewmats`` [C, 4, 4] OpenCV world-to-camera, ``Ks`` [C, 3, 3]) on black.
 
     On the compiled CPU backend the SH colours come from the fused kernel (``sh_fused``); the
     other backends evaluate SH inside the renderer, so the torch backend stays the reference for
     both. The returned ``image`` is the raw render; the trainer applies the tone module to it.
+    ``replace`` renders with some activated tensors in place of the model's (``means``,
+    ``quats``, ``scales``, ``opacities``; ``colors`` [N, 3] plain colours), as DNGaussian's depth
+    passes do with detached or fixed ones.
     """
-    if resolve_backend(backend.backend, model.means.device) == "cpu":
-        colors = sh_colors(model.params["sh0"], model.params["shN"], sh_degree, model.means, camera_centres(viewmats))
+    given = replace or {}
+    means, quats = given.get("means", model.means), given.get("quats", model.quats)
+    scales, opacities = given.get("scales", model.scales), given.get("opacities", model.opacities)
+    if "colors" in given:
+        colors, degree = given["colors"], None
+    elif resolve_backend(backend.backend, model.means.device) == "cpu":
+        colors = sh_colors(model.params["sh0"], model.params["shN"], sh_degree, means, camera_centres(viewmats))
         degree = None  # [C, N, 3] plain colours
     else:
         colors, degree = model.colors, sh_degree
     out, alphas, meta = backend.render(
-        model.means, model.quats, model.scales, model.opacities, colors, viewmats, Ks, width, height,
+        means, quats, scales, opacities, colors, viewmats, Ks, width, height,
         sh_degree=degree, render_mode="RGB+ED" if needs.depth else "RGB", absgrad=absgrad,
         render_normals=needs.normals,
     )
