@@ -11,11 +11,16 @@ latest refine and the 3000-step period it was built for.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import torch
 from scipy.spatial import cKDTree
 from torch import Tensor
 
+from lhgs.config import require_non_negative, require_positive
+from lhgs.model.gaussians import GaussianModel
+from lhgs.regularizer.base import Needs
 from lhgs.render.covariance import quat_to_rotmat
 from lhgs.train.context import StepContext
 
@@ -58,3 +63,41 @@ def _build(means: Tensor, normals: Tensor, planar: Tensor | None, k: int, max_no
     agree = (n[:, None, :] * n[nn]).sum(-1).abs() > 1.0 - max_normal_gap  # normals' sign is arbitrary
     keep = agree.all(dim=1)
     return idx[keep], idx[nn[keep]]
+
+
+def visible_neighbourhoods(ctx: StepContext, k: int, max_normal_gap: float) -> tuple[Tensor, Tensor]:
+    """The planar neighbourhoods (centres [M], neighbours [M, k]) whose centre the rendered views see."""
+    centres, table = planar_neighbours(ctx, k, max_normal_gap)
+    if len(centres) == 0:
+        return centres, table
+    visible = (ctx.render.meta["radii"] > 0).all(dim=-1).any(dim=0)  # [N]
+    keep = visible[centres]
+    return centres[keep], table[keep]
+
+
+@dataclass(frozen=True)
+class NeighbourhoodTerm:
+    """A loss over the visible planar neighbourhoods; a subclass gives ``of`` and its weight."""
+
+    weight: float = 0.0
+    # Neighbours per Gaussian (GeoGaussian: 4).
+    k: int = 4
+    # Neighbours count only if |n_i . n_j| > 1 - this (GeoGaussian: 0.004, about 5 degrees).
+    max_normal_gap: float = 0.004
+
+    def validate(self) -> None:
+        require_non_negative(self, "weight")
+        require_positive(self, "k", "max_normal_gap")
+
+    def needs(self) -> Needs:
+        return Needs()
+
+    def loss(self, ctx: StepContext) -> Tensor:
+        centres, table = visible_neighbourhoods(ctx, self.k, self.max_normal_gap)
+        if len(centres) == 0:
+            return ctx.model.means.sum() * 0.0
+        return self.of(ctx.model, centres, table)
+
+    def of(self, model: GaussianModel, centres: Tensor, table: Tensor) -> Tensor:
+        """The term over neighbourhoods centres [M] with neighbours table [M, k] (indices into the model)."""
+        raise NotImplementedError
