@@ -108,3 +108,22 @@ def test_geogaussian_trains_under_the_smoke_profile(tmp_path):
     results = run(capture, cfg, tmp_path / "run", live=False)
     assert results["ids"]["method"] == "geogaussian"
     assert np.isfinite(results["psnr"]) and np.isfinite(results["psnr_ttr"]) and results["n_gaussians"] > 0
+
+
+def test_thin_gaussians_stay_on_the_walls_of_the_box_room(tmp_path):
+    """GeoGaussian's own claim on the case it was built for: trained on a room of flat walls, its
+    planar Gaussians stay thin and on their planes."""
+    from lhgs.data.capture import Capture
+    from lhgs.train.loop import train
+    from tests.analytic_room import box_distance, write_room
+
+    capture = write_room(tmp_path / "box", n_frames=12, width=48, height=36)
+    cfg = load_train_config("geogaussian", "smoke", ["steps=60", "init.target_points=3000"])
+    trained = train(Capture.load(capture.root), cfg)
+    planar = trained.strategy_state["planar"]
+    assert planar.float().mean() > 0.8  # every wall point starts planar
+    means = trained.model.means.detach()[planar].double().numpy()
+    scales = trained.model.scales.detach()[planar]
+    thin = scales.min(dim=1).values / scales.max(dim=1).values
+    assert np.median(box_distance(means)) < 5e-3  # metres
+    assert thin.median() < 0.1

@@ -62,3 +62,13 @@ def test_viewmat_maps_world_points_to_opencv_camera():
     np.testing.assert_allclose(invert_rigid(viewmat) @ viewmat, np.eye(4), atol=1e-12)
     n = np.array([0.0, 0.0, 1.0])
     np.testing.assert_allclose(normals_gl_to_cv(normals_gl_to_cv(n)), n)
+
+
+def test_a_capture_without_test_views_has_an_empty_test_pose_stack(tmp_path):
+    make_capture(tmp_path, explicit_split=True)
+    edit = json.loads((tmp_path / "transforms.json").read_text())
+    for frame in edit["frames"]:
+        frame["split"] = "train"
+    (tmp_path / "transforms.json").write_text(json.dumps(edit))
+    cap = Capture.load(tmp_path)
+    assert cap.test_indices == [] and cap.viewmats(cap.test_indices).shape == (0, 4, 4)

@@ -139,7 +139,7 @@ class Capture:
         mats = [self.frames[i].gt_viewmat if gt else self.frames[i].viewmat for i in idx]
         if any(m is None for m in mats):
             raise CaptureError(self.root / TRANSFORMS, "gt_transform_matrix", None, "missing on some frames")
-        return np.stack(mats)
+        return np.stack(mats) if mats else np.zeros((0, 4, 4))  # a capture without test views has none
 
     def image(self, i: int) -> np.ndarray:
         """[H, W, 3] float32 sRGB-encoded colours in [0, 1]."""
