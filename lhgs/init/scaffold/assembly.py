@@ -55,7 +55,7 @@ from lhgs.init.scaffold.lifting import (
     accepted_plane,
     lift_frame,
 )
-from lhgs.init.scaffold.segmentation import SegmentationConfig, segment_pixels, segment_planes
+from lhgs.init.scaffold.segmentation import Segmentation, SegmentationConfig, segment_pixels, segment_planes
 from lhgs.init.scaffold.inverse_shift import inverse_to_depth
 from lhgs.init.scaffold.prior_normals import facing_unit_normals
 from lhgs.init.scaffold.points import ScaffoldPoints
@@ -189,8 +189,9 @@ class PlaneScaffold:
         rays = backproject_zdepth(np.ones((intr.height, intr.width)), intr.K()).reshape(-1, 3)
         normals = _prior_normals(capture, i, rays) if use_planes else None
         prior = capture.prior_depth(i).astype(np.float64).ravel()
+        seg = None  # the inverse conversion's segments, reused
         if capture.prior_depth_space == "inverse":
-            prior = self._inverse_to_depth(prior, rays, normals, reference, stats)
+            prior, seg = self._inverse_to_depth(prior, rays, normals, reference, stats)
         positive = prior > 0
         stats.nonpositive_prior_pixels += int((~positive).sum())
         if reference and not positive.any():
@@ -200,8 +201,11 @@ class PlaneScaffold:
         if use_planes:
             # Segmentation is invariant to the frame's scale and nearly so to its shift: segments
             # of the raw prior serve the shift estimate and the lifting alike.
-            seg = segment_planes(rays * np.where(positive, prior, 0.0)[:, None], normals, positive, self.segmentation)
-            labels = seg.labels
+            if seg is None:
+                seg = segment_planes(rays * np.where(positive, prior, 0.0)[:, None], normals, positive, self.segmentation)
+                labels = seg.labels
+            else:  # pixels the inverse map could not convert (0 < p <= b) leave their segment
+                labels = np.where(positive, seg.labels, -1)
             stats.tiny_segments += seg.tiny_segments
             fit = fit_planar_shift(prior, labels, rays, normals, self.planar_shift)
             cfg = self.planar_shift
@@ -213,15 +217,16 @@ class PlaneScaffold:
         return _Frame(prior, positive, rays, normals, labels, view, singular, frame.viewmat)
 
     def _inverse_to_depth(self, prior: np.ndarray, rays: np.ndarray, normals: np.ndarray | None, reference: bool,
-                          stats: _ScaffoldStats) -> np.ndarray:
+                          stats: _ScaffoldStats) -> tuple[np.ndarray, Segmentation | None]:
         """An inverse-space prior [P] as a depth-space one, its shift fitted in its own space
-        (lhgs.init.scaffold.inverse_shift); the rest of the scaffold treats it as any depth prior."""
+        (lhgs.init.scaffold.inverse_shift), and the segments found on the way; the rest of the
+        scaffold treats it as any depth prior."""
         cfg = self.planar_shift
         found = inverse_to_depth(prior, rays, normals, self.segmentation, cfg,
                                  cfg.min_reference_spread if reference else cfg.min_total_spread)
         stats.inverse_frames_without_shift += not found.trusted
         stats.inverse_unmapped_pixels += found.invalid_pixels
-        return found.depth
+        return found.depth, found.segmentation
 
     def _align(self, views: list[FrameView], stats: _ScaffoldStats) -> GlobalAlignment:
         """Every frame's global scale and shift, at the metric scale when ``metric_scale``."""

@@ -29,7 +29,7 @@ import numpy as np
 
 from lhgs.init.huber import huber_weights
 from lhgs.init.scaffold.planar_shift import ShiftConfig, ShiftFit, group_mean, oblique_plane_pixels, pooled_spread
-from lhgs.init.scaffold.segmentation import SegmentationConfig, segment_planes
+from lhgs.init.scaffold.segmentation import Segmentation, SegmentationConfig, segment_planes
 
 
 @dataclass
@@ -38,6 +38,7 @@ class InverseConversion:
     shift: float  # b (prior units), 0 without a trusted fit
     trusted: bool  # whether b came from the frame's planes
     invalid_pixels: int  # pixels with p > 0 but p <= b: no depth
+    segmentation: Segmentation | None = None  # the planes found on the b = 0 proxy (None: no normals)
 
 
 def fit_inverse_shift(prior: np.ndarray, labels: np.ndarray, rays: np.ndarray, normals: np.ndarray,
@@ -62,18 +63,19 @@ def inverse_to_depth(prior: np.ndarray, rays: np.ndarray, normals: np.ndarray | 
                      cfg: ShiftConfig, min_spread: float) -> InverseConversion:
     """The depth-space prior [P] of an inverse prior [P]; ``normals`` None: no planes, b = 0."""
     positive = prior > 0
-    shift, trusted = 0.0, False
+    shift, trusted, seg = 0.0, False, None
     if normals is not None and positive.any():
-        # Segments of the b = 0 proxy: segmentation leans on the normals, which b does not touch.
+        # Segments of the b = 0 proxy: segmentation leans on the normals, which b does not touch,
+        # so the scaffold keeps them for the converted prior too.
         proxy = np.where(positive, 1.0 / np.where(positive, prior, 1.0), 0.0)
-        labels = segment_planes(rays * proxy[:, None], normals, positive, segmentation).labels
-        fit = fit_inverse_shift(prior, labels, rays, normals, cfg)
+        seg = segment_planes(rays * proxy[:, None], normals, positive, segmentation)
+        fit = fit_inverse_shift(prior, seg.labels, rays, normals, cfg)
         if fit.trusted(min_spread):
             shift, trusted = fit.shift, True
     lifted = prior - shift
     valid = positive & (lifted > 0)
     depth = np.where(valid, 1.0 / np.where(valid, lifted, 1.0), 0.0)
-    return InverseConversion(depth, shift, trusted, int((positive & ~valid).sum()))
+    return InverseConversion(depth, shift, trusted, int((positive & ~valid).sum()), seg)
 
 
 def _weighted_fit(g: np.ndarray, p: np.ndarray, seg: np.ndarray, w: np.ndarray, count: int) -> tuple[float, np.ndarray]:
