@@ -1,4 +1,4 @@
-"""Initializations on the five synthetic rooms (default priors, 48 frames at 160x120): time per
+"""Initializations on the five synthetic rooms (the default `typical` priors, 48 frames at 160x120): time per
 init, with accuracy and completeness in ``extra_info``.
 
     pytest benchmarks/bench_init.py --benchmark-only [-k plane_scaffold]
