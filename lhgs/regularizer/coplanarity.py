@@ -16,7 +16,7 @@ import torch
 from torch import Tensor
 
 from lhgs.model.gaussians import GaussianModel
-from lhgs.regularizer.planar_neighbours import NeighbourhoodTerm, gaussian_normals
+from lhgs.regularizer.planar_neighbours import NeighbourhoodTerm
 from lhgs.registry import register
 
 
@@ -26,8 +26,8 @@ class Coplanarity(NeighbourhoodTerm):
     # GeoGaussian's weight of its plane-offset term.
     weight: float = 0.05
 
-    def of(self, model: GaussianModel, centres: Tensor, table: Tensor) -> Tensor:
-        normal = gaussian_normals(model.quats[centres], model.scales[centres])  # [M, 3]
+    def of(self, model: GaussianModel, centres: Tensor, table: Tensor, normals: Tensor) -> Tensor:
+        normal = normals[centres]  # [M, 3]
         group = torch.cat([model.means[centres][:, None], model.means[table]], dim=1)  # [M, k + 1, 3]
         offsets = (group * normal[:, None, :]).sum(-1)  # [M, k + 1] metres
         return offsets.var(dim=1, unbiased=False).mean()

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from torch import Tensor
 
 from lhgs.model.gaussians import GaussianModel
-from lhgs.regularizer.planar_neighbours import NeighbourhoodTerm, gaussian_normals
+from lhgs.regularizer.planar_neighbours import NeighbourhoodTerm
 from lhgs.registry import register
 
 
@@ -24,8 +24,6 @@ class NormalConsistency(NeighbourhoodTerm):
     # GeoGaussian's weight of its normal term.
     weight: float = 0.01
 
-    def of(self, model: GaussianModel, centres: Tensor, table: Tensor) -> Tensor:
-        own = gaussian_normals(model.quats[centres], model.scales[centres])  # [M, 3]
-        flat = table.reshape(-1)
-        others = gaussian_normals(model.quats[flat], model.scales[flat]).reshape(*table.shape, 3)
+    def of(self, model: GaussianModel, centres: Tensor, table: Tensor, normals: Tensor) -> Tensor:
+        own, others = normals[centres], normals[table]  # [M, 3], [M, k, 3]
         return (1.0 - (own[:, None, :] * others).sum(-1).abs()).mean()

@@ -25,6 +25,7 @@ from lhgs.render.covariance import quat_to_rotmat
 from lhgs.train.context import StepContext
 
 CACHE = "planar_neighbours"
+STEP_NORMALS = "step_normals"
 # Paper steps between rebuilds while the set of Gaussians stays the same (GeoGaussian's 3000).
 REFRESH_PAPER_STEPS = 3000
 
@@ -96,8 +97,19 @@ class NeighbourhoodTerm:
         centres, table = visible_neighbourhoods(ctx, self.k, self.max_normal_gap)
         if len(centres) == 0:
             return ctx.model.means.sum() * 0.0
-        return self.of(ctx.model, centres, table)
+        return self.of(ctx.model, centres, table, step_normals(ctx))
 
-    def of(self, model: GaussianModel, centres: Tensor, table: Tensor) -> Tensor:
-        """The term over neighbourhoods centres [M] with neighbours table [M, k] (indices into the model)."""
+    def of(self, model: GaussianModel, centres: Tensor, table: Tensor, normals: Tensor) -> Tensor:
+        """The term over neighbourhoods centres [M] with neighbours table [M, k] (indices into the
+        model), given every Gaussian's normal [N, 3] (with its graph)."""
         raise NotImplementedError
+
+
+def step_normals(ctx: StepContext) -> Tensor:
+    """[N, 3] every Gaussian's normal at this step, computed once for the terms that share it (kept
+    in the state as a (step, tensor) pair, which the surgery does not touch)."""
+    cached = ctx.state.get(STEP_NORMALS)
+    if cached is None or cached[0] != ctx.step:
+        cached = (ctx.step, gaussian_normals(ctx.model.quats, ctx.model.scales))
+        ctx.state[STEP_NORMALS] = cached
+    return cached[1]
