@@ -133,3 +133,15 @@ def test_cli_reports_a_diverged_run_as_an_error(capture_dir, tmp_path, capsys):
     # the overflowed scales, and the error names the step that produced them.
     assert "step 0: scales is not finite" in capsys.readouterr().err
     assert (tmp_path / "bad" / "FAILED.json").is_file() and not (tmp_path / "bad" / "DONE").exists()
+
+
+def test_a_capture_without_test_views_trains_and_reports_no_image_metrics(tmp_path):
+    from tests.analytic_room import write_room
+
+    capture = write_room(tmp_path / "box", n_frames=8, width=32, height=24)  # every frame a train view
+    assert Capture.load(capture.root).test_indices == []
+    cfg = load_train_config("lighthousegs", "smoke", ["steps=5", "init.target_points=500", "eval.ttr_steps=1"])
+    results = run(capture.root, cfg, tmp_path / "run", live=False)
+    assert results["psnr"] is None and results["psnr_ttr"] is None and results["n_gaussians"] > 0
+    stored = json.loads((tmp_path / "run" / "results.json").read_text())
+    assert stored["psnr"] is None and (tmp_path / "run" / "DONE").exists()

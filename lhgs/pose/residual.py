@@ -63,7 +63,8 @@ class PoseResidual(nn.Module):
         self.quats = nn.Parameter(torch.tensor([1.0, 0.0, 0.0, 0.0]).repeat(n_frames, 1))
         self.trans = nn.Parameter(torch.zeros(n_frames, 3))
         held = torch.zeros(n_frames, dtype=torch.bool)
-        held[0] = hold_first and n_frames > 0
+        if n_frames > 0:  # a capture without test views builds its test poses empty
+            held[0] = hold_first
         self.register_buffer("held", held)
 
     def deltas(self, frame_ids: Tensor) -> Tensor:
