@@ -16,7 +16,7 @@ from typing import Any
 import cv2
 import numpy as np
 
-from lhgs.data.prior_depth import DEFAULT_SPACE, SPACES
+from lhgs.data.prior_depth import DEFAULT_SPACE, SPACES, to_depth
 from lhgs.errors import CaptureError
 from lhgs.geometry.convention import c2w_gl_to_viewmat, rigidity_error
 
@@ -197,7 +197,7 @@ class Capture:
         prior = self.prior_depth(i)
         if prior is None or self.prior_depth_space == "depth":
             return prior
-        return np.where(prior > 0, 1.0 / np.where(prior > 0, prior, 1.0), 0.0).astype(np.float32)
+        return to_depth(prior, 1.0, 0.0, "inverse")[0].astype(np.float32)
 
     def prior_normal(self, i: int) -> np.ndarray | None:
         """[H, W, 3] monocular normal prior, camera frame, OpenGL axes."""

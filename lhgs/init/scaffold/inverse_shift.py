@@ -27,6 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from lhgs.data.prior_depth import to_depth
 from lhgs.init.huber import huber_weights
 from lhgs.init.scaffold.planar_shift import ShiftConfig, ShiftFit, group_mean, oblique_plane_pixels, pooled_spread
 from lhgs.init.scaffold.segmentation import Segmentation, SegmentationConfig, segment_planes
@@ -67,14 +68,14 @@ def inverse_to_depth(prior: np.ndarray, rays: np.ndarray, normals: np.ndarray | 
     if normals is not None and positive.any():
         # Segments of the b = 0 proxy: segmentation leans on the normals, which b does not touch,
         # so the scaffold keeps them for the converted prior too.
-        proxy = np.where(positive, 1.0 / np.where(positive, prior, 1.0), 0.0)
+        proxy = to_depth(prior, 1.0, 0.0, "inverse")[0]
         seg = segment_planes(rays * proxy[:, None], normals, positive, segmentation)
         fit = fit_inverse_shift(prior, seg.labels, rays, normals, cfg)
         if fit.trusted(min_spread):
             shift, trusted = fit.shift, True
-    lifted = prior - shift
-    valid = positive & (lifted > 0)
-    depth = np.where(valid, 1.0 / np.where(valid, lifted, 1.0), 0.0)
+    depth, mapped = to_depth(prior, 1.0, shift, "inverse")
+    valid = positive & mapped
+    depth = np.where(valid, depth, 0.0)
     return InverseConversion(depth, shift, trusted, int((positive & ~valid).sum()), seg)
 
 
