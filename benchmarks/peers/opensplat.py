@@ -384,7 +384,7 @@ def score(capture_dir: str | Path, run_dir: str | Path, max_width: int = 160) ->
     from lhgs.eval.predictions import write_predictions
     from lhgs.eval.score import score_views
     from lhgs.eval.lpips import Unavailable
-    from lhgs.model.gaussians import GaussianModel, OptimConfig
+    from lhgs.model.gaussians import GaussianModel, OptimConfig, sh_degree_of
     from lhgs.pose.off import NoPose
     from lhgs.regularizer.base import Needs
     from lhgs.registry import get
@@ -400,7 +400,7 @@ def score(capture_dir: str | Path, run_dir: str | Path, max_width: int = 160) ->
         params = {k: v.float() for k, v in read_gaussian_ply(ck["ply"]).items()}
         finite = torch.stack([v.reshape(len(v), -1).isfinite().all(dim=1) for v in params.values()]).all(dim=0)
         params = {k: v[finite].contiguous() for k, v in params.items()}  # OpenSplat can leave NaN Gaussians
-        model = GaussianModel(params, OptimConfig(), 1.0, int(round((params["shN"].shape[1] + 1) ** 0.5)) - 1)
+        model = GaussianModel(params, OptimConfig(), 1.0, sh_degree_of(params["shN"]))
         folder = run_dir / "predictions" / f"{ck['step']:06d}"
         write_predictions(folder, test.frame_ids, model, test.cameras, pose, tone, get("backend", "cpu")(), model.sh_degree)
         scores = score_views(capture, folder, Unavailable("not needed for the curve"))

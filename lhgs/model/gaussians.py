@@ -69,8 +69,7 @@ class GaussianModel:
             "shN": init.shN,
         }
         params = {k: torch.nn.Parameter(v.detach().clone().float().contiguous()) for k, v in raw.items()}
-        sh_degree = int(round((init.shN.shape[1] + 1) ** 0.5)) - 1
-        return cls(params, optim, scene_scale, sh_degree)
+        return cls(params, optim, scene_scale, sh_degree_of(init.shN))
 
     def __len__(self) -> int:
         return int(self.params["means"].shape[0])
@@ -125,3 +124,8 @@ class GaussianModel:
 
     def state_dict(self) -> dict[str, Tensor]:
         return {k: v.detach().clone() for k, v in self.params.items()}
+
+
+def sh_degree_of(shN: Tensor) -> int:
+    """The SH degree of a table of higher bands ``shN`` [N, (degree + 1)^2 - 1, 3]."""
+    return int(round((shN.shape[1] + 1) ** 0.5)) - 1
