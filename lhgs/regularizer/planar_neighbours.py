@@ -22,6 +22,7 @@ from lhgs.config import require_non_negative, require_positive
 from lhgs.model.gaussians import GaussianModel
 from lhgs.regularizer.base import Needs
 from lhgs.render.covariance import quat_to_rotmat
+from lhgs.render.normals import smallest_axis
 from lhgs.train.context import StepContext
 
 CACHE = "planar_neighbours"
@@ -32,9 +33,7 @@ REFRESH_PAPER_STEPS = 3000
 
 def gaussian_normals(quats: Tensor, scales: Tensor) -> Tensor:
     """[N, 3] unit world axes of the smallest scale of Gaussians (quats [N, 4], scales [N, 3])."""
-    rot = quat_to_rotmat(quats)
-    shortest = scales.argmin(dim=1)
-    return rot.gather(2, shortest[:, None, None].expand(-1, 3, 1))[..., 0]
+    return smallest_axis(quat_to_rotmat(quats), scales)
 
 
 def planar_neighbours(ctx: StepContext, k: int, max_normal_gap: float) -> tuple[Tensor, Tensor]:

@@ -24,9 +24,15 @@ def camera_normals(
     viewmats: Tensor,  # [C, 4, 4] world-to-camera
 ) -> Tensor:
     """Unit normals [C, N, 3] in each camera's frame, facing that camera."""
-    shortest = scales.argmin(dim=-1)  # ties pick the first axis, as argmin does everywhere
-    axis = rotmats.gather(2, shortest[:, None, None].expand(-1, 3, 1))[..., 0]  # [N, 3]
+    axis = smallest_axis(rotmats, scales)  # [N, 3]
     to_camera = camera_centres(viewmats)[:, None, :] - means[None, :, :]  # [C, N, 3]
     facing = (to_camera * axis[None]).sum(dim=-1, keepdim=True)
     world = torch.where(facing < 0, -axis[None], axis[None])  # [C, N, 3]
     return torch.einsum("cij,cnj->cni", viewmats[:, :3, :3], world)
+
+
+def smallest_axis(rotmats: Tensor, scales: Tensor) -> Tensor:
+    """[N, 3] the world axis (rotation column) of each Gaussian's smallest scale; ties pick the
+    first axis, as argmin does everywhere."""
+    shortest = scales.argmin(dim=-1)
+    return rotmats.gather(2, shortest[:, None, None].expand(-1, 3, 1))[..., 0]
