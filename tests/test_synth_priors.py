@@ -7,6 +7,7 @@ import pytest
 from scipy.ndimage import binary_dilation
 
 from lhgs.data import Capture
+from lhgs.data.prior_depth import fit_affine
 from lhgs.synth import SynthConfig, generate
 from lhgs.synth.normal_prior import view_rays_gl
 from lhgs.synth.prior_levels import with_prior_level
@@ -40,13 +41,6 @@ def away_from_edges(depth: np.ndarray, normal: np.ndarray, margin_px: int) -> np
     return keep
 
 
-def fit_affine(prior: np.ndarray, depth: np.ndarray) -> tuple[float, float]:
-    """Least-squares (a, b) of prior = a * depth + b."""
-    A = np.stack([depth, np.ones_like(depth)], axis=-1).astype(np.float64)
-    (a, b), *_ = np.linalg.lstsq(A, prior.astype(np.float64), rcond=None)
-    return float(a), float(b)
-
-
 def test_ideal_depth_prior_is_exact_depth(ideal):
     for i in range(len(ideal)):
         np.testing.assert_array_equal(ideal.prior_depth(i), ideal.gt_depth(i))
@@ -59,7 +53,7 @@ def test_depth_prior_recovers_scale_and_shift_within_distortion(noisy):
     for i in range(len(noisy)):
         depth, prior = noisy.gt_depth(i), noisy.prior_depth(i)
         mask = away_from_edges(depth, noisy.gt_normal(i), margin_px=3)
-        a, b = fit_affine(prior[mask], depth[mask])
+        a, b = fit_affine(prior, depth, "depth", mask)
         a_t, b_t = info["scale"][i], info["shift"][i]
         d = depth[mask]
         # Largest error the distortion can put on a pixel, in metres before scaling; a
@@ -108,7 +102,7 @@ def test_depth_prior_with_noise_only_recovers_exact_affine(tmp_path):
     info = cap.scene_info["depth_prior"]
     for i in range(len(cap)):
         depth = cap.gt_depth(i).ravel()
-        a, b = fit_affine(cap.prior_depth(i).ravel(), depth)
+        a, b = fit_affine(cap.prior_depth(i).ravel(), depth, "depth", np.ones(depth.shape, bool))
         a_t, b_t = info["scale"][i], info["shift"][i]
         # Zero-mean noise: the fit errs only by the noise's standard error (5 sigma bounds).
         sigma = a_t * info["noise_rel"] * depth.max() / np.sqrt(depth.size)
