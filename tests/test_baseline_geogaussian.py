@@ -11,7 +11,7 @@ import pytest
 import torch
 
 from lhgs.init.base import PointCloud
-from lhgs.init.gaussians import GaussianInitConfig, init_gaussians
+from lhgs.init.gaussians import init_gaussians
 from lhgs.model.gaussians import GaussianModel, OptimConfig
 from lhgs.regularizer.coplanarity import Coplanarity
 from lhgs.regularizer.normal_consistency import NormalConsistency

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import math
 
-import pytest
 import torch
 
 from lhgs.init.gaussians import GaussianParams, rgb_to_sh
