@@ -55,11 +55,8 @@ def _config(method: str, backend: str, steps: int, extra: tuple[str, ...] = ()):
 VARIANTS = {"": (), "sh0": ("optim.sh_degree_interval=1000000",)}
 
 
-@pytest.mark.parametrize("variant", ["", "sh0"])
-@pytest.mark.parametrize("method", ["3dgs", "lighthousegs"])
+@pytest.mark.parametrize("method,variant", [("3dgs", ""), ("lighthousegs", ""), ("3dgs", "sh0")])
 def test_full_step_cpu(benchmark, capture, method, variant):
-    if variant and method != "3dgs":
-        pytest.skip("the OpenSplat comparison is a 3DGS one")
     cfg = _config(method, "cpu", STEPS, VARIANTS[variant])
     trained = benchmark.pedantic(lambda: train(capture, cfg), rounds=3, iterations=1)
     benchmark.extra_info.update({f"{k}_ms_per_step": 1000 * v / STEPS for k, v in trained.stage_s.items()})
