@@ -38,7 +38,7 @@ HARD_OPACITY = 0.95
 @dataclass(frozen=True)
 class DepthPass:
     # What the pass trains: "means" (hard) or "opacities" (soft); set by the two entries.
-    TRAINS: ClassVar[str] = "means"
+    TRAINS: ClassVar[str]
     # Multiplies the whole pass (DNGaussian: 1; the local, global and smoothness weights below).
     weight: float = 1.0
     # First step of the pass, on the paper's 30k clock (DNGaussian: hard 0, soft 1000).
