@@ -28,6 +28,7 @@ _ENTRY_MODULES: dict[str, tuple[str, ...]] = {
     "tone": ("lhgs.tone",),
     "regularizer": ("lhgs.regularizer",),
     "backend": ("lhgs.render.backend_config",),
+    "model": ("lhgs.model.gaussians", "lhgs.model.scaffold"),
 }
 
 

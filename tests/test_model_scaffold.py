@@ -53,12 +53,12 @@ def test_only_positive_opacities_are_kept():
     centre = torch.zeros(3)
     view = m.anchors - centre
     dist = view.norm(dim=1, keepdim=True)
-    raw = m.mlp_opacity(torch.cat([m.features, view / dist, dist], 1)).reshape(-1)
+    raw = m.mlps["opacity"](torch.cat([m.features, view / dist, dist], 1)).reshape(-1)
     g = m.decode(centre)
     assert len(g.opacities) == int((raw > 0).sum()) and 0 < len(g.opacities) < raw.numel()
     torch.testing.assert_close(g.opacities, raw[raw > 0])
     with torch.no_grad():
-        m.mlp_opacity[2].bias.fill_(-100.0)  # every tanh negative: nothing to render
+        m.mlps["opacity"][2].bias.fill_(-100.0)  # every tanh negative: nothing to render
     assert len(m.decode(centre).means) == 0
 
 
@@ -76,7 +76,7 @@ def test_gradients_reach_features_offsets_scalings_and_every_mlp():
     loss.backward()
     for name in ("features", "offsets", "log_scaling"):
         assert getattr(m, name).grad.abs().sum() > 0, name
-    for mlp in (m.mlp_opacity, m.mlp_cov, m.mlp_color):
+    for mlp in m.mlps.values():
         assert mlp[0].weight.grad.abs().sum() > 0 and mlp[2].weight.grad.abs().sum() > 0
     assert m.anchors.grad is None  # anchor positions do not learn (Scaffold-GS: lr 0)
 

@@ -99,7 +99,7 @@ def test_poisoned_parameter_stops_at_step_zero(capture, monkeypatch):
     monkeypatch.setattr(loop, "init_gaussians", poisoned)
     with pytest.raises(NonFiniteError) as err:
         train(capture, load_train_config("3dgs", "smoke", BASE + ["steps=5"]))
-    assert (err.value.step, err.value.tensor) == (0, "sh0")
+    assert (err.value.step, err.value.tensor) == (0, "params.sh0")
 
 
 def train_both(capture: Capture, overrides: list[str]) -> dict:

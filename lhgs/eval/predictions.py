@@ -18,7 +18,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from lhgs.model.gaussians import GaussianModel
+from lhgs.model.base import Model
 from lhgs.regularizer.base import Needs
 from lhgs.render.backend_config import RendererConfig
 from lhgs.run.atomic import write_json_atomic
@@ -28,7 +28,7 @@ from lhgs.train.render_views import render_views
 VIEWS = "views.json"
 
 
-def render_view(model: GaussianModel, cameras: Cameras, k: int, pose: torch.nn.Module, tone: torch.nn.Module,
+def render_view(model: Model, cameras: Cameras, k: int, pose: torch.nn.Module, tone: torch.nn.Module,
                 backend: RendererConfig, sh_degree: int, needs: Needs = Needs()) -> tuple[Tensor, Tensor, Render]:
     """View ``k`` of ``cameras`` through its corrections: (image [H, W, 3] clamped to [0, 1],
     corrected world-to-camera [4, 4], the render)."""
@@ -38,7 +38,7 @@ def render_view(model: GaussianModel, cameras: Cameras, k: int, pose: torch.nn.M
     return tone(render.raw_image, ids)[0].clamp(0, 1), viewmat[0], render
 
 
-def write_predictions(folder: Path, frame_ids: list[int], model: GaussianModel, cameras: Cameras,
+def write_predictions(folder: Path, frame_ids: list[int], model: Model, cameras: Cameras,
                       pose: torch.nn.Module, tone: torch.nn.Module, backend: RendererConfig, sh_degree: int) -> Path:
     """Render every view of ``cameras`` (corrected by ``pose`` and ``tone``) into ``folder``."""
     (folder / "images").mkdir(parents=True, exist_ok=True)

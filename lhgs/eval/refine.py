@@ -10,22 +10,23 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-from lhgs.model.gaussians import GaussianModel
+from lhgs.model.base import Model
 from lhgs.regularizer.photometric import Photometric
 from lhgs.render.backend_config import RendererConfig
 from lhgs.train.context import Cameras
 from lhgs.train.render_views import render_views
 
 
-def refine_test_views(model: GaussianModel, cameras: Cameras, images: Tensor, pose: torch.nn.Module,
+def refine_test_views(model: Model, cameras: Cameras, images: Tensor, pose: torch.nn.Module,
                       tone: torch.nn.Module, pose_cfg, tone_cfg, backend: RendererConfig, steps: int,
                       sh_degree: int, batch: int = 8) -> list[float]:
     """Refine ``pose`` / ``tone`` (modules over the C test views) in place for ``steps`` steps;
     ``images`` [C, H, W, 3]. Returns the mean photometric loss of each step."""
     if steps == 0 or len(cameras) == 0:
         return []
-    frozen = {k: p.requires_grad for k, p in model.params.items()}
-    for p in model.params.values():
+    tensors = model.tensors()
+    frozen = {k: p.requires_grad for k, p in tensors.items()}
+    for p in tensors.values():
         p.requires_grad_(False)
     optims = [o for o in (pose_cfg.optimizer(pose, steps), tone_cfg.optimizer(tone, steps)) if o]
     loss_fn = Photometric()
@@ -46,6 +47,6 @@ def refine_test_views(model: GaussianModel, cameras: Cameras, images: Tensor, po
                 opt.zero_grad()
             history.append(total / len(cameras))
     finally:
-        for k, p in model.params.items():
+        for k, p in tensors.items():
             p.requires_grad_(frozen[k])
     return history

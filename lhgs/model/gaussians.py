@@ -1,4 +1,5 @@
-"""The Gaussian model: raw parameters, their activations, and one Adam per parameter."""
+"""The Gaussian model (``model`` entry ``gaussians``): raw parameters, their activations, and one
+Adam per parameter. Every view renders the same Gaussians."""
 
 from __future__ import annotations
 
@@ -9,6 +10,10 @@ from torch import Tensor
 
 from lhgs.config import require_positive
 from lhgs.init.gaussians import GaussianParams
+from lhgs.model.base import Renderables
+from lhgs.registry import register
+from lhgs.render.normals import camera_centres
+from lhgs.render.sh_fused import sh_colors
 
 PARAM_NAMES = ("means", "quats", "scales", "opacities", "sh0", "shN")
 
@@ -37,6 +42,18 @@ class OptimConfig:
     def validate(self) -> None:
         require_positive(self, "means_lr", "means_lr_final", "scales_lr", "quats_lr", "opacities_lr", "sh0_lr",
                          "shN_lr", "eps", "sh_degree_interval")
+
+
+@register("model", "gaussians")
+@dataclass(frozen=True)
+class PlainGaussians:
+    """3DGS's explicit Gaussians, one row of parameters each (every method but Scaffold-GS)."""
+
+    def validate(self) -> None:
+        pass
+
+    def build(self, start: GaussianParams, optim: OptimConfig, scene_scale: float) -> "GaussianModel":
+        return GaussianModel.from_params(start, optim, scene_scale)
 
 
 class GaussianModel:
@@ -102,17 +119,43 @@ class GaussianModel:
     def colors(self) -> Tensor:  # [N, K, 3] SH coefficients
         return torch.cat([self.params["sh0"], self.params["shN"]], dim=1)
 
+    def renderables(self, viewmats: Tensor, Ks: Tensor, width: int, height: int, sh_degree: int, cpu: bool,
+                    replace: dict[str, Tensor] | None = None) -> list[Renderables]:
+        """One group for every view. ``replace`` swaps activated tensors (``means``, ``quats``,
+        ``scales``, ``opacities``; ``colors`` [N, 3] plain colours), as DNGaussian's depth passes
+        render detached or fixed ones. On the compiled backend the SH colours come from the fused
+        kernel (``sh_fused``), evaluated per view [C, N, 3]."""
+        given = replace or {}
+        means, quats = given.get("means", self.means), given.get("quats", self.quats)
+        scales, opacities = given.get("scales", self.scales), given.get("opacities", self.opacities)
+        if "colors" in given:
+            colors, degree = given["colors"], None
+        elif cpu:
+            colors, degree = sh_colors(self.params["sh0"], self.params["shN"], sh_degree, means, camera_centres(viewmats)), None
+        else:
+            colors, degree = self.colors, sh_degree
+        return [Renderables(slice(0, len(viewmats)), means, quats, scales, opacities, colors, degree)]
+
+    def tensors(self) -> dict[str, Tensor]:
+        return {f"params.{k}": v for k, v in self.params.items()}
+
+    def guarded(self) -> dict[str, Tensor]:
+        return {**self.tensors(), "means": self.means, "quats": self.quats, "scales": self.scales,
+                "opacities": self.opacities}
+
+    def export_params(self, camera_centre: Tensor) -> dict[str, Tensor]:
+        return self.params
+
     def active_sh_degree(self, paper_step: float) -> int:
         """SH degree in use at ``paper_step`` (a step on the paper's 30k clock)."""
         return min(self.sh_degree, int(paper_step // self.optim_cfg.sh_degree_interval))
 
     # Optimisation --------------------------------------------------------------------------
-    def set_means_lr(self, progress: float) -> None:
+    def schedule(self, progress: float) -> None:
         """Exponential position-lr decay from ``means_lr`` to ``means_lr_final`` over progress in [0, 1]."""
         cfg = self.optim_cfg
-        lr = cfg.means_lr * (cfg.means_lr_final / cfg.means_lr) ** min(max(progress, 0.0), 1.0)
         for group in self.optimizers["means"].param_groups:
-            group["lr"] = lr * self.scene_scale
+            group["lr"] = exponential_lr(cfg.means_lr, cfg.means_lr_final, progress) * self.scene_scale
 
     def zero_grad(self) -> None:
         for opt in self.optimizers.values():
@@ -124,6 +167,11 @@ class GaussianModel:
 
     def state_dict(self) -> dict[str, Tensor]:
         return {k: v.detach().clone() for k, v in self.params.items()}
+
+
+def exponential_lr(start: float, end: float, progress: float) -> float:
+    """3DGS's exponential decay from ``start`` to ``end`` over progress in [0, 1] (clamped)."""
+    return start * (end / start) ** min(max(progress, 0.0), 1.0)
 
 
 def sh_degree_of(shN: Tensor) -> int:

@@ -1,4 +1,4 @@
-"""Parameter surgery: the one place where the set of Gaussians changes.
+"""Parameter surgery: the one place where the set of Gaussians (or Scaffold-GS's anchors) changes.
 
 Every operation rebuilds each raw parameter as a new leaf and applies the same change to its
 Adam moments, so that a cloned Gaussian inherits its parent's moments, a split one starts from
@@ -14,6 +14,7 @@ from typing import Callable
 import torch
 from torch import Tensor
 
+from lhgs.model.base import Model
 from lhgs.model.gaussians import GaussianModel
 from lhgs.render.covariance import quat_to_rotmat
 
@@ -21,10 +22,14 @@ ParamFn = Callable[[str, Tensor], Tensor]  # (name, raw [N, ...]) -> new raw [M,
 StateFn = Callable[[str, Tensor], Tensor]  # (moment name, moment [N, ...]) -> [M, ...]
 
 
-def update_params(model: GaussianModel, param_fn: ParamFn, state_fn: StateFn, names: tuple[str, ...] | None = None) -> None:
-    """Replace each named raw parameter by ``param_fn`` of it and each Adam moment by ``state_fn``."""
+def update_params(model: Model, param_fn: ParamFn, state_fn: StateFn, names: tuple[str, ...] | None = None) -> None:
+    """Replace each named raw parameter by ``param_fn`` of it and each Adam moment by ``state_fn``
+    (a row tensor without an optimizer, such as Scaffold-GS's fixed anchors, stays a plain tensor)."""
     for name in names or tuple(model.params):
         old = model.params[name]
+        if name not in model.optimizers:
+            model.params[name] = param_fn(name, old.detach()).contiguous()
+            continue
         new = torch.nn.Parameter(param_fn(name, old.detach()).contiguous())
         opt = model.optimizers[name]
         moments = opt.state.pop(old, {})
@@ -35,6 +40,11 @@ def update_params(model: GaussianModel, param_fn: ParamFn, state_fn: StateFn, na
         if moments:
             opt.state[new] = moments
         model.params[name] = new
+
+
+def rows(model: Model) -> int:
+    """The number of rows of the model's parameters (Gaussians, or Scaffold-GS's anchors)."""
+    return int(next(iter(model.params.values())).shape[0])
 
 
 def _update_state(state: dict, n: int, fn: Callable[[Tensor], Tensor]) -> None:
@@ -88,10 +98,19 @@ def split(model: GaussianModel, mask: Tensor, state: dict, generator: torch.Gene
     _update_state(state, n, lambda v: torch.cat([v[rest], v[sel].repeat((n_children,) + (1,) * (v.dim() - 1))]))
 
 
-def remove(model: GaussianModel, mask: Tensor, state: dict) -> None:
-    """Drop every Gaussian in ``mask`` [N] bool, with its moments and statistics."""
+def append(model: Model, new: dict[str, Tensor], state: dict) -> None:
+    """Append rows ``new`` (one tensor [M, ...] per parameter name) with zero Adam moments; per-row
+    statistics in ``state`` get zero rows (Scaffold-GS's grown anchors)."""
+    n, m = rows(model), int(next(iter(new.values())).shape[0])
+    update_params(model, lambda name, p: torch.cat([p, new[name].to(p)]),
+                  lambda _, s: torch.cat([s, s.new_zeros((m,) + s.shape[1:])]))
+    _update_state(state, n, lambda v: torch.cat([v, v.new_zeros((m,) + v.shape[1:])]))
+
+
+def remove(model: Model, mask: Tensor, state: dict) -> None:
+    """Drop every row (Gaussian or anchor) in ``mask`` [N] bool, with its moments and statistics."""
     keep = (~mask).nonzero().squeeze(1)
-    n = len(model)
+    n = rows(model)
     update_params(model, lambda _, p: p[keep], lambda _, s: s[keep])
     _update_state(state, n, lambda v: v[keep])
 

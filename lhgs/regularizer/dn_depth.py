@@ -37,6 +37,8 @@ HARD_OPACITY = 0.95
 
 @dataclass(frozen=True)
 class DepthPass:
+    # Reads per-Gaussian parameters: only explicit Gaussians (train.config checks the composition).
+    models: ClassVar[tuple[str, ...]] = ("gaussians",)
     # What the pass trains: "means" (hard) or "opacities" (soft); set by the two entries.
     TRAINS: ClassVar[str]
     # Multiplies the whole pass (DNGaussian: 1; the local, global and smoothness weights below).

@@ -11,6 +11,7 @@ The opacity term pushes opacities towards 0 or 1 (DNGaussian's "binarization").
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import torch
 from torch import Tensor
@@ -27,6 +28,8 @@ OPACITY_SPLIT = 0.2
 @register("regularizer", "dn_shape")
 @dataclass(frozen=True)
 class DNShape:
+    # Reads per-Gaussian parameters: only explicit Gaussians (train.config checks the composition).
+    models: ClassVar[tuple[str, ...]] = ("gaussians",)
     # The sum's own weight: its parts carry DNGaussian's weights below.
     weight: float = 1.0
     shape_weight: float = 1e-3

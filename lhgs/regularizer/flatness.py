@@ -7,6 +7,7 @@ the L1 norm is the plain value). An empty model gives a graph-carrying 0.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 from torch import Tensor
 
@@ -19,6 +20,8 @@ from lhgs.train.context import StepContext
 @register("regularizer", "flatness")
 @dataclass(frozen=True)
 class Flatness:
+    # Reads per-Gaussian parameters: only explicit Gaussians (train.config checks the composition).
+    models: ClassVar[tuple[str, ...]] = ("gaussians",)
     # λ_normal, shared by the three normal terms (LighthouseGS §3.2).
     weight: float = 0.05
 

@@ -12,6 +12,7 @@ latest refine and the 3000-step period it was built for.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 import torch
@@ -79,6 +80,8 @@ def visible_neighbourhoods(ctx: StepContext, k: int, max_normal_gap: float) -> t
 class NeighbourhoodTerm:
     """A loss over the visible planar neighbourhoods; a subclass gives ``of`` and its weight."""
 
+    # Reads per-Gaussian parameters: only explicit Gaussians (train.config checks the composition).
+    models: ClassVar[tuple[str, ...]] = ("gaussians",)
     weight: float = 0.0
     # Neighbours per Gaussian (GeoGaussian: 4).
     k: int = 4

@@ -29,7 +29,7 @@ nothing here fails on N = 0, and the trainer stops.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 import torch
 from torch import Tensor
@@ -47,6 +47,8 @@ SPLIT_SHRINK = 1.6
 @register("strategy", "adc")
 @dataclass(frozen=True)
 class ADC:
+    # Reads per-Gaussian parameters: only explicit Gaussians (train.config checks the composition).
+    models: ClassVar[tuple[str, ...]] = ("gaussians",)
     # Milestones on the paper's 30k clock (gsplat's DefaultStrategy defaults).
     # Refine only on steps strictly after this one.
     refine_start: int = 500

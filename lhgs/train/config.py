@@ -4,7 +4,9 @@ A run's config is the deep merge, in order, of a method file (``configs/methods/
 profile file (``configs/profiles/NAME.toml``) and ``--set dotted.key=value`` overrides, loaded
 strictly into ``TrainConfig``. Slot tables (init, strategy, pose, tone, backend) name their
 registry entry with ``name``; ``regularizer`` is a table of terms keyed by entry name. Every
-table is validated against its entry's dataclass on load, so a typo fails before a run starts.
+table is validated against its entry's dataclass on load, so a typo fails before a run starts,
+and so is the composition: a strategy or term that reads per-Gaussian parameters names the
+models it works on (its ``models`` class attribute; absent: every model).
 """
 
 from __future__ import annotations
@@ -26,7 +28,7 @@ from lhgs.registry import build_config
 from lhgs.registry import get as get_entry
 from lhgs.tone.affine import AffineTone
 
-SLOT_TABLES = ("init", "strategy", "pose", "tone", "backend")
+SLOT_TABLES = ("model", "init", "strategy", "pose", "tone", "backend")
 # The project's data folders sit beside the package (an editable checkout).
 CONFIG_ROOT = Path(__file__).resolve().parents[2] / "configs"
 
@@ -78,6 +80,8 @@ class TrainConfig:
     gaussians: GaussianInitConfig = field(default_factory=GaussianInitConfig)
     optim: OptimConfig = field(default_factory=OptimConfig)
     eval: EvalConfig = field(default_factory=EvalConfig)
+    # What is optimised: explicit Gaussians, or Scaffold-GS's anchors and decoders.
+    model: dict[str, Any] = field(default_factory=lambda: {"name": "gaussians"})
     init: dict[str, Any] = field(default_factory=lambda: {"name": "plane_scaffold"})
     strategy: dict[str, Any] = field(default_factory=lambda: {"name": "adc"})
     pose: dict[str, Any] = field(default_factory=lambda: {"name": "off"})
@@ -94,6 +98,7 @@ class TrainConfig:
 class Modules:
     """The typed registry configs of a TrainConfig's slot tables."""
 
+    model: Any
     init: Any
     strategy: Any
     pose: Any
@@ -109,6 +114,12 @@ def build_modules(cfg: TrainConfig, source: str = UNKNOWN_SOURCE) -> Modules:
         if "name" in _table(table, f"regularizer.{name}", source):
             raise ConfigError(source, f"regularizer.{name}.name", "terms are named by their key")
         terms[name] = from_dict(get_entry("regularizer", name), table, source, prefix=f"regularizer.{name}.")
+    model = cfg.model["name"]
+    for key, entry in [("strategy", slots["strategy"])] + [(f"regularizer.{n}", t) for n, t in terms.items()]:
+        works_on = getattr(entry, "models", None)
+        if works_on is not None and model not in works_on:
+            raise ConfigError(source, key, f"{entry.registry_name} works on model {' or '.join(works_on)}, "
+                                           f"not on model {model!r}")
     return Modules(regularizers=terms, **slots)
 
 

@@ -13,7 +13,7 @@ from typing import Any, Callable
 import torch
 from torch import Tensor
 
-from lhgs.model.gaussians import GaussianModel
+from lhgs.model.base import Model
 from lhgs.train.clock import Clock
 
 
@@ -54,7 +54,7 @@ class Priors:
 class StepContext:
     step: int  # 0-based step of this run
     clock: Clock
-    model: GaussianModel
+    model: Model
     frame_ids: Tensor  # [C] positions of the rendered views in ``train_cameras``
     cameras: Cameras  # the rendered views, poses as corrected by the pose module
     train_cameras: Cameras  # every training view (device poses), e.g. for image-overlap tests

@@ -20,7 +20,7 @@ import torch
 from lhgs.data.capture import Capture
 from lhgs.init.cache import load_or_run
 from lhgs.init.gaussians import init_gaussians
-from lhgs.model.gaussians import GaussianModel
+from lhgs.model.base import Model
 from lhgs.regularizer.base import Needs
 from lhgs.render.validation import RenderInputError
 from lhgs.train.clock import Clock
@@ -37,7 +37,7 @@ from lhgs.train.stopwatch import Stopwatch
 class Trained:
     """What training leaves for evaluation."""
 
-    model: GaussianModel
+    model: Model  # a ``model`` registry entry's built model
     pose: torch.nn.Module  # per-training-frame corrections (rows() gives them)
     tone: torch.nn.Module
     scene: SceneData
@@ -71,7 +71,7 @@ def train(capture: Capture, cfg: TrainConfig, on_curve: CurveHook | None = None,
     init_s = time.perf_counter() - init_start
     scale = cfg.scene_scale or scene_scale(train_views.cameras.viewmats)
     start = init_gaussians(init.points, cfg.gaussians)
-    model = GaussianModel.from_params(start, cfg.optim, scale)
+    model = modules.model.build(start, cfg.optim, scale)
     if init.viewmats is not None:  # an init that estimates its own poses replaces the device poses
         train_views.cameras.viewmats = torch.as_tensor(init.viewmats[train_views.frame_ids], dtype=torch.float32)
     n_train = len(train_views.frame_ids)
@@ -96,7 +96,7 @@ def train(capture: Capture, cfg: TrainConfig, on_curve: CurveHook | None = None,
         if len(order) == 0:  # a new epoch: every training view once, in random order (3DGS)
             order = torch.randperm(n_train, generator=generator)
         ids, order = order[:1], order[1:]
-        model.set_means_lr(clock.progress(step))
+        model.schedule(clock.progress(step))
         viewmats = pose(cams.viewmats[ids], ids)
         with _step_named(step, model, viewmats):
             render = render_views(model, viewmats, cams.Ks[ids], cams.width, cams.height, modules.backend,
@@ -124,7 +124,7 @@ def train(capture: Capture, cfg: TrainConfig, on_curve: CurveHook | None = None,
             opt.zero_grad()
         watch.lap("strategy")
         if (step + 1) % cfg.log_every == 0 or step + 1 == cfg.steps:
-            check_finite(step, {**{f"params.{k}": v for k, v in model.params.items()}, **_render_inputs(model)})
+            check_finite(step, model.guarded())
         now = time.perf_counter()
         train_s += now - tick
         trained.train_s, trained.steps_done = train_s, step + 1
@@ -138,20 +138,13 @@ def train(capture: Capture, cfg: TrainConfig, on_curve: CurveHook | None = None,
 
 
 @contextmanager
-def _step_named(step: int, model: GaussianModel, viewmats: torch.Tensor | None = None) -> Iterator[None]:
+def _step_named(step: int, model: Model, viewmats: torch.Tensor | None = None) -> Iterator[None]:
     """The renderer refuses non-finite inputs before any loss exists: name the step and tensor too."""
     try:
         yield
     except RenderInputError:
-        check_finite(step, _render_inputs(model, viewmats))
+        check_finite(step, {**({"viewmats": viewmats} if viewmats is not None else {}), **model.guarded()})
         raise
-
-
-def _render_inputs(model: GaussianModel, viewmats: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
-    """The tensors a render takes, activated (a finite log-scale can overflow to an infinite scale)."""
-    out = {"viewmats": viewmats} if viewmats is not None else {}
-    return {**out, "means": model.means, "quats": model.quats, "scales": model.scales, "opacities": model.opacities,
-            "sh0": model.params["sh0"], "shN": model.params["shN"]}
 
 
 def _priors(views: ViewSet, ids: torch.Tensor) -> Priors:

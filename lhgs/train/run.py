@@ -21,6 +21,7 @@ from lhgs.eval.score import read_json, score_poses, score_tone, score_views
 from lhgs.eval.test_views import interpolate_rows
 from lhgs.init.cache import capture_fingerprint
 from lhgs.model.ply import write_gaussian_ply
+from lhgs.render.normals import camera_centres
 from lhgs.run.atomic import write_json_atomic
 from lhgs.run.rundir import RunDir, config_id
 from lhgs.train.clock import Clock
@@ -106,7 +107,7 @@ def _evaluate(capture: Capture, cfg: TrainConfig, trained: Trained, rundir: RunD
                                  cfg.eval.ttr_tone, backend, cfg.eval.ttr_steps, sh)
     ttr_s = time.perf_counter() - ttr_start
     write_predictions(paths.predictions_ttr, scene.test.frame_ids, model, scene.test.cameras, pose, tone, backend, sh)
-    write_gaussian_ply(paths.gaussians_ply, model.params)
+    write_gaussian_ply(paths.gaussians_ply, model.export_params(_mean_centre(scene.train.cameras.viewmats)))
     lpips_model = load_lpips(cfg.eval.lpips)
     out: dict[str, Any] = {}
     for suffix, folder in (("", paths.predictions), ("_ttr", paths.predictions_ttr)):
@@ -143,6 +144,12 @@ def _write_train_corrections(trained: Trained, path: Path) -> None:
         gains, biases = trained.tone.gain_bias(ids)
     write_json_atomic(path, {"frames": trained.scene.train.frame_ids, "viewmats": viewmats.tolist(),
                              "gain": gains.tolist(), "bias": biases.tolist()})
+
+
+def _mean_centre(viewmats: torch.Tensor) -> torch.Tensor:
+    """The mean camera centre [3] of world-to-camera ``viewmats`` [F, 4, 4] (where a view-dependent
+    model is exported from)."""
+    return camera_centres(viewmats).mean(0) if len(viewmats) else viewmats.new_zeros(3)
 
 
 def _prefixed(prefix: str, scores: dict[str, Any] | None) -> dict[str, Any]:

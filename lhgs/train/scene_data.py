@@ -13,6 +13,7 @@ from torch import Tensor
 from lhgs.data.capture import Capture
 from lhgs.geometry.convention import normals_gl_to_cv
 from lhgs.regularizer.base import Needs
+from lhgs.render.normals import camera_centres
 from lhgs.train.context import Cameras
 
 
@@ -44,8 +45,7 @@ def load_scene(capture: Capture, max_width: int | None, needs: Needs) -> SceneDa
 
 def scene_scale(viewmats: Tensor) -> float:
     """gsplat's scene scale: 1.1 x the largest distance of a camera centre from their centroid (metres)."""
-    R, t = viewmats[:, :3, :3], viewmats[:, :3, 3]
-    centres = -torch.einsum("cji,cj->ci", R, t)
+    centres = camera_centres(viewmats)
     return float(1.1 * (centres - centres.mean(0)).norm(dim=1).max())
 
 
