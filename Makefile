@@ -3,7 +3,6 @@
 PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
-DATA := data/synthetic
 
 .PHONY: setup demo test bench
 
@@ -20,19 +19,13 @@ $(VENV)/.installed: pyproject.toml
 	$(BIN)/pip install -q --no-deps gsplat==1.5.3
 	touch $@
 
-SCENES := playroom bedroom primary_bedroom living_room studio
-METHODS := lighthousegs 3dgs
-DEMO_RUNS := runs/demo
+DEMO := runs/demo
 
-# The main job on the built-in data: the five rooms, both methods under the smoke profile,
-# ending in a per-scene table (runs/demo/summary.md). `--profile cpu` gives the real comparison.
+# The main job on the built-in data: a sweep of LighthouseGS and 3DGS† over the five rooms
+# (smoke profile; ablations/demo.toml), ending in its table (runs/demo/report/summary.md).
 demo: setup
-	$(BIN)/lhgs synth all --out $(DATA)
-	$(BIN)/lhgs validate $(DATA)/*
-	for s in $(SCENES); do for m in $(METHODS); do \
-	  $(BIN)/lhgs train $(DATA)/$$s --method $$m --profile smoke --out $(DEMO_RUNS)/$$m/$$s || exit 1; \
-	done; done
-	$(BIN)/lhgs summary $(DEMO_RUNS) --out $(DEMO_RUNS)/summary.md
+	$(BIN)/lhgs sweep ablations/demo.toml --out $(DEMO)
+	$(BIN)/lhgs report $(DEMO) --out $(DEMO)/report
 
 test: setup
 	$(BIN)/python -m pytest -q

@@ -65,3 +65,33 @@ def build_config(slot: str, table: dict[str, Any], source: str = UNKNOWN_SOURCE)
         raise ConfigError(source, f"{slot}.name", "missing: every slot table names its entry")
     rest = {k: v for k, v in table.items() if k != "name"}
     return from_dict(get(slot, table["name"]), rest, source, prefix=f"{slot}.")
+
+
+def describe_entries(slot: str) -> list[tuple[str, str, list[tuple[str, str]]]]:
+    """(name, one-line description, [(field, default)]) of each entry of ``slot``, by name."""
+    import dataclasses
+    import inspect
+    import sys
+
+    out = []
+    for name, cls in sorted(entries(slot).items()):
+        doc = inspect.getdoc(cls) or ""
+        if not doc or doc.startswith(cls.__name__ + "("):  # dataclass's generated signature: the module says
+            doc = inspect.getdoc(sys.modules[cls.__module__]) or ""
+        fields = []
+        for f in dataclasses.fields(cls) if dataclasses.is_dataclass(cls) else ():
+            if f.default is not dataclasses.MISSING:
+                default = repr(f.default)
+            elif f.default_factory is not dataclasses.MISSING:
+                default = repr(f.default_factory())
+            else:
+                default = "(required)"
+            fields.append((f.name, default))
+        out.append((name, _first_sentence(doc), fields))
+    return out
+
+
+def _first_sentence(doc: str) -> str:
+    paragraph = " ".join(doc.strip().split("\n\n")[0].split())
+    end = paragraph.find(". ")
+    return paragraph if end < 0 else paragraph[: end + 1]

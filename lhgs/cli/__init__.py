@@ -17,6 +17,10 @@ COMMANDS = {
     "init": "lhgs.cli.init",
     "train": "lhgs.cli.train",
     "summary": "lhgs.cli.summary",
+    "list": "lhgs.cli.list",
+    "sweep": "lhgs.cli.sweep",
+    "report": "lhgs.cli.report",
+    "regress": "lhgs.cli.regress",
 }
 
 # Exit code for bad input (a capture or config that violates its format).

@@ -45,6 +45,11 @@ class ResidualPose:
     def validate(self) -> None:
         require_positive(self, "rot_lr", "trans_lr", "lr_final_ratio")
 
+    def has_effect(self, facts) -> bool:
+        """Whether refining poses can change anything on a scene (``lhgs.sweep.facts.SceneFacts``):
+        not where the device poses are the true ones."""
+        return not facts.poses_exact
+
     def build(self, n_frames: int) -> "PoseResidual":
         return PoseResidual(n_frames, self.hold_first)
 

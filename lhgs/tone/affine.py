@@ -38,6 +38,10 @@ class AffineTone:
     def validate(self) -> None:
         require_positive(self, "gain_lr", "bias_lr", "lr_final_ratio")
 
+    def has_effect(self, facts) -> bool:
+        """Whether correcting tones can change anything on a scene (``lhgs.sweep.facts.SceneFacts``)."""
+        return facts.exposure_varies
+
     def build(self, n_frames: int) -> "ToneAffine":
         return ToneAffine(n_frames, self.hold_first)
 

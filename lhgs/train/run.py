@@ -32,8 +32,9 @@ from lhgs.train.progress import Progress
 
 
 def run(capture_dir: str | Path, cfg: TrainConfig, out: str | Path, overrides: list[str] = (),
-        live: bool | None = None) -> dict[str, Any]:
-    """Train and evaluate ``cfg`` on the capture; returns the results written to ``out/results.json``."""
+        live: bool | None = None, extra_ids: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Train and evaluate ``cfg`` on the capture; returns the results written to ``out/results.json``.
+    ``extra_ids`` join (and may replace) the ids: a sweep's run id, row label, scene name and study."""
     capture = Capture.load(capture_dir)
     rundir = RunDir.create(out)
     rundir.start_attempt()
@@ -45,6 +46,7 @@ def run(capture_dir: str | Path, cfg: TrainConfig, out: str | Path, overrides: l
         "config_hash": config_id(config), "capture_fingerprint": capture_fingerprint(capture),
     }
     ids["run_id"] = config_id({"config": config, "capture": ids["capture_fingerprint"]})
+    ids.update(extra_ids or {})
     progress = Progress(cfg.steps, cfg.log_every, sink=rundir.log, live=live)
     timers = {"eval_s": 0.0}
     try:

@@ -1,0 +1,96 @@
+"""The rows of a report: every ``results.json`` below a folder, indexed by the ids stored inside
+it (never by parsing paths), laid out by the sweep index (``sweep.json``: rows in grid order,
+each with the run whose numbers it shows). Without an index, each finished run is one row
+labelled by its method. A row whose run is missing or failed is kept, with that status.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from lhgs.errors import ConfigError
+
+# Metrics every table reads; a results file carries more.
+METRICS = ("psnr", "ssim", "lpips", "psnr_ttr", "ssim_ttr", "lpips_ttr", "depth_abs_rel", "n_gaussians", "train_s",
+           "eval_s", "ttr_s", "peak_mem_mb")
+
+
+@dataclass
+class Row:
+    study: str
+    row: int  # grid order
+    label: str
+    scene: str
+    seed: int
+    run_id: str
+    status: str  # done | reused | failed | missing
+    source_run_id: str | None = None
+    metrics: dict[str, Any] = field(default_factory=dict)
+    curve: Path | None = None  # the shown run's curve.csv
+    reasons: list[str] = field(default_factory=list)
+
+
+def collect(root: str | Path) -> list[Row]:
+    root = Path(root)
+    if not root.is_dir():
+        raise ConfigError(str(root), "<folder>", "not a folder of runs")
+    runs = _finished_runs(root)
+    index = root / "sweep.json"
+    if not index.is_file():
+        return [Row("runs", i, r["ids"]["method"], r["ids"]["scene"], r["ids"].get("seed", 0), rid, "done", rid,
+                    _metrics(r), folder / "curve.csv") for i, (rid, (r, folder)) in enumerate(sorted(runs.items()))]
+    data = _read_json(index)
+    rows = []
+    for i, entry in enumerate(data.get("rows", [])):
+        try:
+            rid, source = entry["run_id"], entry["source_run_id"]
+            row = Row(data.get("study", root.name), int(entry["row"]), str(entry["label"]), str(entry["scene"]),
+                      int(entry["seed"]), rid, "missing", source, reasons=list(entry.get("reasons", [])))
+        except (KeyError, TypeError, ValueError) as err:
+            raise ConfigError(str(index), f"rows[{i}]", f"malformed row ({type(err).__name__}: {err})") from None
+        if source in runs:
+            results, folder = runs[source]
+            row.status = "reused" if source != rid else "done"
+            row.metrics, row.curve = _metrics(results), folder / "curve.csv"
+        elif _failed(root, entry):
+            row.status = "failed"
+        rows.append(row)
+    return rows
+
+
+def _finished_runs(root: Path) -> dict[str, tuple[dict, Path]]:
+    """run_id -> (results, folder) of every complete run below ``root``."""
+    from lhgs.run.rundir import RunDir
+
+    out = {}
+    for path in sorted(root.rglob("results.json")):
+        if not RunDir(path.parent).is_complete():
+            continue
+        results = _read_json(path)
+        try:
+            out[str(results["ids"]["run_id"])] = (results, path.parent)
+        except (KeyError, TypeError):
+            raise ConfigError(str(path), "ids.run_id", "missing: not a results file of this harness") from None
+    return out
+
+
+def _failed(root: Path, entry: dict) -> bool:
+    folder = Path(entry.get("folder", ""))
+    return (folder / "FAILED.json").is_file() or any(root.rglob(f"{entry['source_run_id']}/FAILED.json"))
+
+
+def _metrics(results: dict) -> dict[str, Any]:
+    return {k: results.get(k) for k in METRICS}
+
+
+def _read_json(path: Path) -> dict:
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise ConfigError(str(path), "<file>", f"unreadable JSON ({err})") from None
+    if not isinstance(data, dict):
+        raise ConfigError(str(path), "<root>", "expected a JSON object")
+    return data

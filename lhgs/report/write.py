@@ -1,0 +1,101 @@
+"""``lhgs report``: a study's tables and figures from its rows, into one folder.
+
+    tidy.csv                       one row per run, scene and metric
+    METRIC.csv / METRIC.md         rows (grid order) by scenes, with a mean column
+    table.tex                      the paper's layout, after test-time refinement (the paper's protocol)
+    table_before_ttr.tex           the same before it
+    error_vs_time.png / .pdf       test PSNR against training seconds, per scene and averaged
+    time_to_psnr.csv / .md         seconds each row takes to first reach fixed PSNR levels
+    summary.md                     links to all of them, figures embedded
+
+Cells marked * show the numbers of another row's run, whose config is the same on that scene
+once the modules without effect there are off (``lhgs.sweep.plan``).
+"""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+
+import pandas as pd
+
+from lhgs.report import figures
+from lhgs.report.collect import Row
+from lhgs.report.latex import paper_table
+from lhgs.report.tables import markdown, per_scene, reused_cells, tidy
+from lhgs.run.atomic import write_text_atomic
+
+TABLE_METRICS = ("psnr", "ssim", "lpips", "psnr_ttr", "ssim_ttr", "lpips_ttr", "depth_abs_rel", "n_gaussians",
+                 "train_s", "peak_mem_mb")
+PAPER_FILE = Path(__file__).resolve().parents[2] / "reports" / "paper" / "paper_tables.toml"
+
+
+def write_report(rows: list[Row], out: str | Path, study: str, paper: str | None = None) -> Path:
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    frame = tidy(rows)
+    write_text_atomic(out / "tidy.csv", frame.to_csv(index=False))
+    reused = reused_cells(frame)
+    tables = {m: per_scene(frame, m) for m in TABLE_METRICS}
+    for metric, table in tables.items():
+        write_text_atomic(out / f"{metric}.csv", table.to_csv())
+        write_text_atomic(out / f"{metric}.md", markdown(table, 0 if metric in ("n_gaussians", "peak_mem_mb") else
+                                                         1 if metric.endswith("_s") else 2 if "psnr" in metric else 3,
+                                                         reused))
+    theirs = paper_numbers(paper)
+    if theirs:  # the paper's rows of the methods this study has
+        ours = set(tables["psnr"].index)
+        theirs = (theirs[0].loc[[label for label in theirs[0].index if label in ours]], theirs[1])
+    caption = f"{study}: " + "{}" + (f"; paper: {theirs[1]}" if theirs else "")
+    for name, suffix, when in (("table.tex", "_ttr", "after test-time refinement"), ("table_before_ttr.tex", "", "before test-time refinement")):
+        shown = {m: tables[m + suffix] for m in ("psnr", "ssim", "lpips")}
+        write_text_atomic(out / name, paper_table(shown, caption.format(when), f"tab:{study}{suffix}",
+                                                  theirs[0] if theirs and suffix else None, reused))
+    panels = figures.curves(rows)
+    lines = [f"# {study}", "", f"{len(rows)} rows; " + _status_line(rows), ""]
+    if panels:
+        figures.plot(panels, out / "error_vs_time")
+        levels = figures.default_levels(panels)
+        reach = figures.time_to_levels(panels, levels)
+        write_text_atomic(out / "time_to_psnr.csv", reach.to_csv())
+        write_text_atomic(out / "time_to_psnr.md", markdown(reach, 1))
+    lines += ["## Test PSNR after test-time refinement (dB)", "", markdown(tables["psnr_ttr"], 2, reused),
+              "## Test PSNR before refinement (dB)", "", markdown(tables["psnr"], 2, reused),
+              "## Training seconds", "", markdown(tables["train_s"], 1, reused)]
+    if reused:
+        lines += ["Cells marked * show another row's run: the differences are no-ops on that scene "
+                  "(the reasons are in `tidy.csv`'s source_run_id and the sweep's `sweep.json`).", ""]
+    if panels:
+        lines += ["## Error against run time", "", "![error against run time](error_vs_time.png)", "",
+                  "Seconds of training to first reach each test PSNR (mean over scenes; - : some scene never does):", "",
+                  markdown(reach, 1)]
+    lines += ["## Files", "", "- `tidy.csv`; per metric `METRIC.csv` and `METRIC.md`: " + ", ".join(TABLE_METRICS),
+              "- `table.tex` (after refinement) and `table_before_ttr.tex`: booktabs, `\\best` / `\\second` macros",
+              "- `error_vs_time.png` / `.pdf`, `time_to_psnr.csv` / `.md`", ""]
+    write_text_atomic(out / "summary.md", "\n".join(lines))
+    return out / "summary.md"
+
+
+def paper_numbers(key: str | None) -> tuple[pd.DataFrame, str] | None:
+    """The paper's rows of table ``key`` (reports/paper/paper_tables.toml) by (scene, metric), and its
+    caption; None without a key."""
+    if not key:
+        return None
+    data = tomllib.loads(PAPER_FILE.read_text())
+    if key not in data:
+        from lhgs.errors import ConfigError
+
+        raise ConfigError(str(PAPER_FILE), key, f"no such table (known: {', '.join(data)})")
+    table = data[key]
+    scene = table["scene"]
+    records = {r["label"]: {(scene, m): r.get(m) for m in ("psnr", "ssim", "lpips")} for r in table["rows"]}
+    frame = pd.DataFrame.from_dict(records, orient="index")
+    frame.columns = pd.MultiIndex.from_tuples(frame.columns)
+    return frame, table["caption"]
+
+
+def _status_line(rows: list[Row]) -> str:
+    counts: dict[str, int] = {}
+    for r in rows:
+        counts[r.status] = counts.get(r.status, 0) + 1
+    return ", ".join(f"{v} {k}" for k, v in sorted(counts.items()))

@@ -1,0 +1,83 @@
+"""Executing a sweep's launched runs: in this process, in local worker processes, or as Ray
+tasks. A task is plain data, so every executor runs the same function; a failed run is
+reported (its folder holds FAILED.json and the traceback) and never stops the others."""
+
+from __future__ import annotations
+
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, field
+from typing import Any, Iterator
+
+
+@dataclass(frozen=True)
+class Task:
+    run_id: str
+    capture: str  # capture folder
+    method: str
+    profile: str
+    overrides: tuple[str, ...]
+    out: str  # run folder
+    extra_ids: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Outcome:
+    run_id: str
+    ok: bool
+    wall_s: float
+    error: str | None = None
+
+
+def execute(task: Task) -> Outcome:
+    """Train and evaluate one task's run into its folder."""
+    from lhgs.train.config import load_train_config
+    from lhgs.train.run import run
+
+    start = time.perf_counter()
+    try:
+        cfg = load_train_config(task.method, task.profile, list(task.overrides))
+        run(task.capture, cfg, task.out, list(task.overrides), live=False, extra_ids=task.extra_ids)
+    except Exception as err:  # recorded by run() in the folder; the sweep goes on
+        return Outcome(task.run_id, False, time.perf_counter() - start, f"{type(err).__name__}: {err}")
+    return Outcome(task.run_id, True, time.perf_counter() - start)
+
+
+def run_local(tasks: list[Task], jobs: int = 1) -> Iterator[Outcome]:
+    """One task after another in this process (``jobs`` = 1), or ``jobs`` worker processes."""
+    if jobs <= 1:
+        for task in tasks:
+            yield execute(task)
+        return
+    import multiprocessing
+
+    with ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
+        for future in as_completed([pool.submit(execute, t) for t in tasks]):
+            yield future.result()
+
+
+def run_ray(tasks: list[Task], address: str | None = None, cpus_per_run: int = 1, max_retries: int = 2) -> Iterator[Outcome]:
+    """Each task as a Ray task needing ``cpus_per_run`` CPUs; ``address`` None starts a local Ray.
+    A task whose worker dies is retried up to ``max_retries`` times (its folder is redone)."""
+    try:
+        import ray
+    except ImportError:
+        from lhgs.errors import ConfigError
+
+        raise ConfigError("--executor", "ray", "ray is not installed (pip install 'lhgs[ray]')") from None
+    started = not ray.is_initialized()
+    if started:
+        ray.init(address=address, include_dashboard=False, log_to_driver=False)
+    remote = ray.remote(num_cpus=cpus_per_run, max_retries=max_retries)(execute)
+    pending = {remote.remote(t): t for t in tasks}
+    try:
+        while pending:
+            done, _ = ray.wait(list(pending), num_returns=1)
+            task = pending.pop(done[0])
+            try:
+                yield ray.get(done[0])
+            except Exception as err:  # the worker died more often than the retries allow
+                yield Outcome(task.run_id, False, 0.0, f"{type(err).__name__}: {err}")
+    finally:
+        if started:
+            ray.shutdown()

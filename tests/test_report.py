@@ -1,0 +1,99 @@
+"""Reports from hand-made results files: the tidy table, per-scene tables with means and reused
+marks (golden Markdown), the paper-layout LaTeX (golden, and compiled where a LaTeX engine is
+installed), error against time, and metric regression passing and failing."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from lhgs.cli import main
+from lhgs.errors import ConfigError
+from lhgs.report.collect import collect
+from lhgs.report.figures import time_to_reach
+from lhgs.report.regress import compare, parse_tol, read_reference
+from lhgs.report.write import write_report
+from tests.report_fixtures import make_sweep
+
+GOLDEN = Path(__file__).parent / "golden"
+
+
+def test_rows_follow_the_index_with_reused_and_missing_cells(tmp_path):
+    rows = collect(make_sweep(tmp_path / "sweep"))
+    status = {(r.label, r.scene): r.status for r in rows}
+    assert status[("3dgs + tone", "studio")] == "reused" and status[("3dgs + tone", "bedroom")] == "missing"
+    reused = next(r for r in rows if r.status == "reused")
+    assert reused.metrics["psnr_ttr"] == 27.5 and reused.source_run_id == "r2"
+
+
+def test_report_files_match_the_golden_ones(tmp_path):
+    out = tmp_path / "report"
+    write_report(collect(make_sweep(tmp_path / "sweep")), out, "demo")
+    for name in ("psnr_ttr.md", "table.tex"):
+        assert (out / name).read_text() == (GOLDEN / f"report_{name}").read_text(), name
+    tidy = pd.read_csv(out / "tidy.csv")
+    assert len(tidy) == 6 * len(tidy["metric"].unique())
+    assert (out / "error_vs_time.png").stat().st_size > 0 and (out / "error_vs_time.pdf").stat().st_size > 0
+    assert "![error against run time](error_vs_time.png)" in (out / "summary.md").read_text()
+
+
+def test_latex_compiles_in_a_minimal_document(tmp_path):
+    out = tmp_path / "report"
+    write_report(collect(make_sweep(tmp_path / "sweep")), out, "demo", paper="table1_synthetic")
+    tex = (out / "table.tex").read_text()
+    # Structure: booktabs rules once each, every body row as many cells as the header.
+    assert tex.count("\\toprule") == tex.count("\\midrule") == tex.count("\\bottomrule") == 1
+    body = tex.split("\\midrule")[1].split("\\bottomrule")[0].strip().splitlines()
+    widths = {line.count("&") for line in body}
+    assert widths == {9} and any("(paper)" in line for line in body) and "\\best{" in tex
+    engine = shutil.which("pdflatex")
+    if engine is None:
+        pytest.skip("no LaTeX engine installed: checked structurally only")
+    doc = tmp_path / "doc.tex"
+    doc.write_text("\\documentclass{article}\n\\usepackage{booktabs}\n\\begin{document}\n"
+                   f"\\input{{{out / 'table.tex'}}}\n\\end{{document}}\n")
+    done = subprocess.run([engine, "-interaction=nonstopmode", "-halt-on-error", doc.name], cwd=tmp_path,
+                          capture_output=True, text=True)
+    assert done.returncode == 0, done.stdout[-2000:]
+
+
+def test_time_to_reach_interpolates_between_curve_points():
+    frame = pd.DataFrame({"train_s": [10.0, 20.0, 30.0], "psnr": [20.0, 24.0, 25.0]})
+    assert time_to_reach(frame, 22.0) == pytest.approx(15.0)
+    assert time_to_reach(frame, 19.0) == 10.0 and pd.isna(time_to_reach(frame, 26.0))
+
+
+def test_regress_passes_within_tolerance_and_fails_outside(tmp_path, capsys):
+    sweep = make_sweep(tmp_path / "sweep")
+    ref = tmp_path / "ref.csv"
+    ref.write_text("scene,label,metric,value\nbedroom,3dgs,psnr_ttr,29.1\nstudio,lighthousegs,ssim_ttr,0.91\n")
+    assert main(["regress", str(sweep), "--reference", str(ref)]) == 0
+    ref.write_text("scene,label,metric,value\nbedroom,3dgs,psnr_ttr,28.0\nbedroom,3dgs + tone,psnr,20\n")
+    assert main(["regress", str(sweep), "--reference", str(ref)]) == 1
+    text = capsys.readouterr().out
+    assert "bedroom | 3dgs | psnr_ttr | reference 28.0 | now 29.0" in text and "now: run missing" in text
+    problems = compare(collect(sweep), read_reference(ref), parse_tol("psnr_ttr=1.5"))
+    assert len(problems) == 1  # the looser tolerance passes the PSNR; the missing run still fails
+
+
+def test_regress_update_writes_a_reference_that_then_passes(tmp_path):
+    sweep = tmp_path / "sweep"
+    make_sweep(sweep)
+    shutil.rmtree(sweep / "runs" / "bedroom" / "r6", ignore_errors=True)
+    index = sweep / "sweep.json"
+    index.write_text(index.read_text().replace('"source_run_id": "r6"', '"source_run_id": "r1"'))
+    ref = tmp_path / "ref" / "smoke.csv"
+    assert main(["regress", str(sweep), "--reference", str(ref), "--update"]) == 0
+    assert main(["regress", str(sweep), "--reference", str(ref)]) == 0
+
+
+def test_a_reference_without_a_column_is_an_error_naming_it(tmp_path):
+    ref = tmp_path / "ref.csv"
+    ref.write_text("scene,label,value\nbedroom,3dgs,1\n")
+    with pytest.raises(ConfigError) as err:
+        read_reference(ref)
+    assert err.value.key == "metric" and str(ref) in str(err.value)

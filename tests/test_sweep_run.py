@@ -1,0 +1,74 @@
+"""Sweeps end to end on a tiny room: every row runs and is indexed, a finished run is skipped,
+a partial one redone, a failed one recorded without stopping the others (and retried on the
+next sweep), the dry run computes nothing, and the Ray executor runs the same tasks."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from lhgs.cli import main
+from lhgs.sweep.sweep import run_sweep
+from tests.sweep_scenes import digest, run_folders, tiny_grid
+from tests.train_scenes import cache_env, one_thread  # noqa: F401  (module-wide autouse fixtures)
+
+
+def test_sweep_runs_every_row_and_resumes(tmp_path):
+    grid = tiny_grid(tmp_path)
+    out = tmp_path / "sweep"
+    report = run_sweep(grid, out, progress=False)
+    assert report.counts() == {"rows": 2, "reused": 0, "skipped_done": 0, "launched": 2, "failed": 0}
+    index = json.loads((out / "sweep.json").read_text())
+    assert [r["label"] for r in index["rows"]] == ["3dgs", "lighthousegs"]
+    folders = run_folders(out)
+    kept = digest(folders["3dgs"] / "results.json"), (folders["3dgs"] / "results.json").stat().st_mtime_ns
+    (folders["lighthousegs"] / "DONE").unlink()  # an interrupted run: results without the marker
+    again = run_sweep(grid, out, progress=False)
+    assert again.counts()["skipped_done"] == 1 and again.counts()["launched"] == 1
+    assert (digest(folders["3dgs"] / "results.json"), (folders["3dgs"] / "results.json").stat().st_mtime_ns) == kept
+    assert (folders["lighthousegs"] / "DONE").is_file()
+    assert run_sweep(grid, out, progress=False).counts()["launched"] == 0
+
+
+def test_a_failed_run_is_recorded_and_the_sweep_goes_on(tmp_path):
+    # The gsplat backend needs CUDA: on this machine the second row fails at its first render.
+    grid = tiny_grid(tmp_path, extra='''
+        [[variant]]
+        name = "plain"
+        [[variant]]
+        name = "on gsplat"
+        "backend.name" = "gsplat"
+    ''')
+    out = tmp_path / "sweep"
+    report = run_sweep(grid, out, progress=False)
+    counts = report.counts()
+    assert counts["launched"] == 4 and counts["failed"] == 2
+    failed = [p for p in report.planned if not report.outcomes[p.run_id].ok]
+    assert {p.spec.label.split(",")[0] for p in failed} == {"on gsplat"}
+    for p in failed:
+        assert (p.folder / "FAILED.json").is_file() and (p.folder / "traceback.txt").is_file()
+        assert not (p.folder / "DONE").exists()
+    again = run_sweep(grid, out, progress=False)
+    assert again.counts()["launched"] == 2 and again.counts()["skipped_done"] == 2  # only the failed rows rerun
+
+
+def test_dry_run_plans_without_computing(tmp_path, capsys):
+    grid = tiny_grid(tmp_path)
+    out = tmp_path / "sweep"
+    assert main(["sweep", str(grid), "--out", str(out), "--dry-run"]) == 0
+    text = capsys.readouterr().out
+    assert text.count("| run |") == 2 and not out.exists()
+
+
+def test_ray_executor_on_a_local_cluster(tmp_path):
+    ray = pytest.importorskip("ray")
+    grid = tiny_grid(tmp_path)
+    out = tmp_path / "sweep"
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+        report = run_sweep(grid, out, executor="ray", progress=False)
+    finally:
+        ray.shutdown()
+    assert report.counts()["launched"] == 2 and report.counts()["failed"] == 0
+    assert all((f / "DONE").is_file() for f in run_folders(out).values())
