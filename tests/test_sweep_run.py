@@ -72,3 +72,24 @@ def test_ray_executor_on_a_local_cluster(tmp_path):
         ray.shutdown()
     assert report.counts()["launched"] == 2 and report.counts()["failed"] == 0
     assert all((f / "DONE").is_file() for f in run_folders(out).values())
+
+
+def test_sweeps_sharing_a_store_share_their_common_runs(tmp_path):
+    store = tmp_path / "store"
+    first = run_sweep(tiny_grid(tmp_path), tmp_path / "a", progress=False, store=store)
+    assert first.counts()["launched"] == 2
+    (tmp_path / "b").mkdir()
+    second = run_sweep(tiny_grid(tmp_path / "b", methods=("3dgs",)), tmp_path / "b" / "out", progress=False, store=store)
+    assert second.counts() == {"rows": 1, "reused": 0, "skipped_done": 1, "launched": 0, "failed": 0}
+
+
+def test_peak_memory_is_per_run_within_one_process():
+    import numpy as np
+
+    from lhgs.run.memory import peak_mb, reset_peak
+
+    big = np.ones(40_000_000)  # 305 MiB
+    high = peak_mb()
+    del big
+    reset_peak()
+    assert peak_mb() < high - 200

@@ -107,3 +107,16 @@ def test_resolved_config_loads_back_equal(method):
     plain = {s: {} for s in ("init", "strategy", "pose", "tone", "backend")}
     assert dataclasses.replace(back, **plain, regularizer={}) == dataclasses.replace(cfg, **plain, regularizer={})
     assert back.seed == 3
+
+
+def test_profile_fields_of_another_entry_give_way_but_overrides_stay_strict():
+    from lhgs.errors import ConfigError
+    from lhgs.train.config import build_modules, load_train_config
+
+    # The cpu profile sets the plane scaffold's target_points; a run on the random init takes the
+    # rest of the profile (its image width, steps, growth cap).
+    cfg = load_train_config("3dgs", "cpu", ["init.name=random", "init.num_points=5000"])
+    assert cfg.init == {"name": "random", "num_points": 5000} and cfg.data.max_width == 160
+    assert build_modules(cfg).strategy.max_gaussians == 75000
+    with pytest.raises(ConfigError, match="init.target_points"):
+        load_train_config("3dgs", "cpu", ["init.name=random", "init.target_points=5"])

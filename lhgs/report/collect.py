@@ -37,13 +37,14 @@ def collect(root: str | Path) -> list[Row]:
     root = Path(root)
     if not root.is_dir():
         raise ConfigError(str(root), "<folder>", "not a folder of runs")
-    runs = _finished_runs(root)
     index = root / "sweep.json"
+    data = _read_json(index) if index.is_file() else {}
+    runs = _finished_runs(Path(data.get("store", root)))
     if not index.is_file():
         return [Row("runs", i, r["ids"]["method"], r["ids"]["scene"], r["ids"].get("seed", 0), rid, "done", rid,
                     _metrics(r), folder / "curve.csv") for i, (rid, (r, folder)) in enumerate(sorted(runs.items()))]
-    data = _read_json(index)
     rows = []
+    folders = {e.get("run_id"): e.get("folder") for e in data.get("rows", []) if isinstance(e, dict)}
     for i, entry in enumerate(data.get("rows", [])):
         try:
             rid, source = entry["run_id"], entry["source_run_id"]
@@ -55,7 +56,7 @@ def collect(root: str | Path) -> list[Row]:
             results, folder = runs[source]
             row.status = "reused" if source != rid else "done"
             row.metrics, row.curve = _metrics(results), folder / "curve.csv"
-        elif _failed(root, entry):
+        elif (Path(folders.get(source) or entry.get("folder", "")) / "FAILED.json").is_file():
             row.status = "failed"
         rows.append(row)
     return rows
@@ -75,11 +76,6 @@ def _finished_runs(root: Path) -> dict[str, tuple[dict, Path]]:
         except (KeyError, TypeError):
             raise ConfigError(str(path), "ids.run_id", "missing: not a results file of this harness") from None
     return out
-
-
-def _failed(root: Path, entry: dict) -> bool:
-    folder = Path(entry.get("folder", ""))
-    return (folder / "FAILED.json").is_file() or any(root.rglob(f"{entry['source_run_id']}/FAILED.json"))
 
 
 def _metrics(results: dict) -> dict[str, Any]:

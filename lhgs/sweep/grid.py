@@ -48,10 +48,14 @@ class SceneSpec:
     capture: Path | None = None
 
     def key(self) -> dict[str, Any]:
-        """Plain data that identifies the scene (for run ids)."""
+        """Plain data that identifies the scene's content (for run ids): a capture's path, a room's
+        name and resolved generator config, so specs that generate the same capture share runs."""
         if self.capture is not None:
             return {"capture": str(self.capture)}
-        return {"room": self.room, "synth": self.synth, "priors": self.priors, "ideal": self.ideal, "label": self.label}
+        from lhgs.config import to_dict
+        from lhgs.sweep.scenes import synth_config
+
+        return {"room": self.room, "synth": to_dict(synth_config(self))}
 
 
 @dataclass(frozen=True)

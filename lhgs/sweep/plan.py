@@ -47,8 +47,9 @@ class PlannedRun:
                 "folder": str(self.folder)}
 
 
-def plan(grid: Grid, facts: dict[str, SceneFacts], out: Path) -> list[PlannedRun]:
-    """Every row of ``grid`` planned; ``facts`` by scene label. Rows keep file order, scene by scene."""
+def plan(grid: Grid, facts: dict[str, SceneFacts], store: Path) -> list[PlannedRun]:
+    """Every row of ``grid`` planned, its run folder in ``store/runs``; ``facts`` by scene label.
+    Rows keep file order, scene by scene."""
     planned: list[PlannedRun] = []
     by_effect: dict[str, PlannedRun] = {}
     for spec in grid.runs:
@@ -58,7 +59,7 @@ def plan(grid: Grid, facts: dict[str, SceneFacts], out: Path) -> list[PlannedRun
         effective, reasons = effective_config(cfg, facts[spec.scene.label])
         run_id = config_id({"config": own, "scene": scene})
         effective_id = config_id({"config": _unlabelled(resolved(effective)), "scene": scene})
-        planned.append(PlannedRun(spec, cfg, run_id, effective_id, out / "runs" / spec.scene.label / run_id,
+        planned.append(PlannedRun(spec, cfg, run_id, effective_id, store / "runs" / run_id,
                                   reasons=reasons, already_effective=not reasons))
     for p in planned:  # the launched row of each effective config
         current = by_effect.get(p.effective_id)
@@ -73,7 +74,8 @@ def plan(grid: Grid, facts: dict[str, SceneFacts], out: Path) -> list[PlannedRun
             if p.run_id == lead.run_id:
                 p.reasons = [f"the same config as row {lead.spec.label!r}"]
             elif not p.reasons:
-                p.reasons = [f"differs from row {lead.spec.label!r} only in labels ({', '.join(LABEL_FIELDS)})"]
+                p.reasons = [f"differs from row {lead.spec.label!r} only in labels ({', '.join(LABEL_FIELDS)}) "
+                             "or loss terms of weight 0"]
         p.status = _status(p.folder)
     return planned
 
@@ -103,9 +105,11 @@ def effective_config(cfg: TrainConfig, facts: SceneFacts) -> tuple[TrainConfig, 
         missing = [p for p, need in (("depth", needs.prior_depth), ("normal", needs.prior_normal))
                    if need and not getattr(facts, f"prior_{p}")]
         check = getattr(term, "has_effect", None)
-        if missing or (check is not None and not check(facts)):
+        if missing or not term.weight or (check is not None and not check(facts)):
             terms.pop(name)
-            reasons.append(f"regularizer {name}: " + (f"the scene has no {' or '.join(missing)} prior" if missing else "no effect"))
+            why = f"the scene has no {' or '.join(missing)} prior" if missing else "weight 0" if not term.weight else "no effect"
+            if term.weight:  # a weight-0 term is off in every scene: not a difference to explain
+                reasons.append(f"regularizer {name}: {why}")
     if len(terms) != len(cfg.regularizer):
         changes["regularizer"] = terms
     return (dataclasses.replace(cfg, **changes) if changes else cfg), reasons

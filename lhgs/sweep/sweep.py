@@ -4,6 +4,10 @@ inits its launched runs use, cached per capture), run what is not finished, and 
 
 Resuming: a row whose folder holds a complete run (DONE naming the results' hash) is skipped; a
 partial or failed one is redone from the start. Nothing already finished is rewritten.
+
+Runs and synthesized scenes live in a store (``OUT`` by default): sweeps given one ``--store``
+share every run whose id they have in common (a study's baseline row is another's method row),
+and each keeps its own index in its ``OUT``.
 """
 
 from __future__ import annotations
@@ -40,13 +44,13 @@ class SweepReport:
         }
 
 
-def load_plan(grid_path: str | Path, out: str | Path) -> tuple[Grid, list[PlannedRun]]:
+def load_plan(grid_path: str | Path, store: str | Path) -> tuple[Grid, list[PlannedRun]]:
     grid = load_grid(grid_path)
     facts = {}
     for spec in grid.runs:
         if spec.scene.label not in facts:
             facts[spec.scene.label] = facts_of(spec.scene)
-    return grid, plan(grid, facts, Path(out))
+    return grid, plan(grid, facts, Path(store))
 
 
 def describe(planned: list[PlannedRun]) -> str:
@@ -62,15 +66,16 @@ def describe(planned: list[PlannedRun]) -> str:
 
 
 def run_sweep(grid_path: str | Path, out: str | Path, executor: str = "local", jobs: int = 1,
-              address: str | None = None, progress: bool | None = None) -> SweepReport:
+              address: str | None = None, progress: bool | None = None, store: str | Path | None = None) -> SweepReport:
     out = Path(out)
-    grid, planned = load_plan(grid_path, out)
+    store = Path(store) if store is not None else out
+    grid, planned = load_plan(grid_path, store)
     out.mkdir(parents=True, exist_ok=True)
-    _write_index(out, grid, planned)
+    _write_index(out, grid, planned, store)
     report = SweepReport(planned)
     todo = [p for p in planned if p.action == "launch" and p.status != "done"]
     start = time.perf_counter()
-    tasks = [_task(grid, p, capture) for p, capture in _prepare(todo, out)]
+    tasks = [_task(grid, p, capture) for p, capture in _prepare(todo, store)]
     report.setup_s = time.perf_counter() - start
     outcomes = run_ray(tasks, address) if executor == "ray" else run_local(tasks, jobs)
     for outcome in _shown(outcomes, tasks, progress):
@@ -78,7 +83,7 @@ def run_sweep(grid_path: str | Path, out: str | Path, executor: str = "local", j
     return report
 
 
-def _prepare(todo: list[PlannedRun], out: Path) -> Iterator[tuple[PlannedRun, Path]]:
+def _prepare(todo: list[PlannedRun], store: Path) -> Iterator[tuple[PlannedRun, Path]]:
     """Each scene's capture (synthesized once) and the inits its runs use (cached), in scene order."""
     from lhgs.data.capture import Capture
     from lhgs.init.cache import load_or_run
@@ -89,7 +94,7 @@ def _prepare(todo: list[PlannedRun], out: Path) -> Iterator[tuple[PlannedRun, Pa
     for p in todo:  # grid rows come scene by scene
         label = p.spec.scene.label
         if label not in captures:
-            captures[label] = materialize(p.spec.scene, out / "scenes")
+            captures[label] = materialize(p.spec.scene, store / "scenes")
         init = build_modules(p.config).init
         key = (label, repr(init))
         if key not in warmed:
@@ -123,6 +128,7 @@ def _shown(outcomes: Iterator[Outcome], tasks: list[Task], live: bool | None) ->
             yield outcome
 
 
-def _write_index(out: Path, grid: Grid, planned: list[PlannedRun]) -> None:
+def _write_index(out: Path, grid: Grid, planned: list[PlannedRun], store: Path) -> None:
     write_json_atomic(out / INDEX, {"study": grid.name, "grid": str(grid.path), "profile": grid.profile,
-                                    "paper": grid.paper, "rows": [p.row() for p in planned]})
+                                    "paper": grid.paper, "store": str(store.resolve()),
+                                    "rows": [p.row() for p in planned]})

@@ -138,16 +138,36 @@ def load_train_config(method: str, profile: str | None = None, overrides: list[s
     method_path = _find(method, "methods")
     data = _read_toml(method_path)
     sources = [str(method_path)]
+    extra = {}
+    for item in overrides:
+        extra = deep_merge(extra, parse_override(item))
     if profile is not None:
         profile_path = _find(profile, "profiles")
-        data = deep_merge(data, _read_toml(profile_path))
+        data = deep_merge(data, _applicable(_read_toml(profile_path), deep_merge(data, extra)))
         data.setdefault("profile", profile_path.stem)
         sources.append(str(profile_path))
-    for item in overrides:
-        data = deep_merge(data, parse_override(item))
+    data = deep_merge(data, extra)
     if overrides:
         sources.append("--set")
     return from_dict(TrainConfig, data, source=" + ".join(sources))
+
+
+def _applicable(profile: dict[str, Any], chosen: dict[str, Any]) -> dict[str, Any]:
+    """The profile without the fields of slot tables whose chosen entry lacks them: a profile
+    serves every method (the cpu profile's ``init.target_points`` is the plane scaffold's), so a
+    run that picks another entry takes the rest of the profile. The method file and ``--set``
+    stay strict."""
+    out = dict(profile)
+    for slot in SLOT_TABLES:
+        table, entry = profile.get(slot), chosen.get(slot, {})
+        if not isinstance(table, dict) or not isinstance(entry, dict) or "name" not in entry:
+            continue
+        try:
+            names = {f.name for f in dataclasses.fields(get_entry(slot, entry["name"]))}
+        except ConfigError:
+            continue  # an unknown entry: strict loading reports it
+        out[slot] = {k: v for k, v in table.items() if k == "name" or k in names}
+    return out
 
 
 def parse_override(item: str) -> dict[str, Any]:

@@ -4,7 +4,6 @@ completion marker is written last."""
 
 from __future__ import annotations
 
-import resource
 import time
 import traceback
 from pathlib import Path
@@ -23,6 +22,7 @@ from lhgs.init.cache import capture_fingerprint
 from lhgs.model.ply import write_gaussian_ply
 from lhgs.render.normals import camera_centres
 from lhgs.run.atomic import write_json_atomic
+from lhgs.run.memory import peak_mb, reset_peak
 from lhgs.run.rundir import RunDir, config_id
 from lhgs.train.clock import Clock
 from lhgs.train.config import TrainConfig, resolved
@@ -36,6 +36,7 @@ def run(capture_dir: str | Path, cfg: TrainConfig, out: str | Path, overrides: l
     """Train and evaluate ``cfg`` on the capture; returns the results written to ``out/results.json``.
     ``extra_ids`` join (and may replace) the ids: a sweep's run id, row label, scene name and study."""
     capture = Capture.load(capture_dir)
+    reset_peak()
     rundir = RunDir.create(out)
     rundir.start_attempt()
     config = resolved(cfg)
@@ -129,7 +130,7 @@ def _evaluate(capture: Capture, cfg: TrainConfig, trained: Trained, rundir: RunD
         "steps": trained.steps_done, "n_gaussians": len(model), "train_s": trained.train_s, "init_s": trained.init_s,
         "init_cache_hit": trained.init_cache_hit, "eval_s": timers["eval_s"], "ttr_s": ttr_s,
         "ttr_final_loss": ttr_loss[-1] if ttr_loss else None,
-        "peak_mem_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+        "peak_mem_mb": peak_mb(),
         "all_pruned": len(model) == 0,
         "stage_s": dict(trained.stage_s),
         "n_resets": trained.strategy_state.get("n_resets", 0),
