@@ -32,22 +32,23 @@ def test_sweep_runs_every_row_and_resumes(tmp_path):
 
 
 def test_a_failed_run_is_recorded_and_the_sweep_goes_on(tmp_path):
-    # The gsplat backend needs CUDA: on this machine the second row fails at its first render.
+    # A Gaussian cap below the init's count: the second row stops at its first step.
     grid = tiny_grid(tmp_path, extra='''
         [[variant]]
         name = "plain"
         [[variant]]
-        name = "on gsplat"
-        "backend.name" = "gsplat"
+        name = "capped"
+        "limits.max_gaussians" = 10
     ''')
     out = tmp_path / "sweep"
     report = run_sweep(grid, out, progress=False)
     counts = report.counts()
     assert counts["launched"] == 4 and counts["failed"] == 2
     failed = [p for p in report.planned if not report.outcomes[p.run_id].ok]
-    assert {p.spec.label.split(",")[0] for p in failed} == {"on gsplat"}
+    assert {p.spec.label.split(",")[0] for p in failed} == {"capped"}
     for p in failed:
         assert (p.folder / "FAILED.json").is_file() and (p.folder / "traceback.txt").is_file()
+        assert "exceeds the limit 10" in report.outcomes[p.run_id].error
         assert not (p.folder / "DONE").exists()
     again = run_sweep(grid, out, progress=False)
     assert again.counts()["launched"] == 2 and again.counts()["skipped_done"] == 2  # only the failed rows rerun

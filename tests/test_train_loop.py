@@ -160,3 +160,12 @@ def test_all_pruned_is_a_defined_outcome(capture, tmp_path):
     assert results["all_pruned"] is True and results["n_gaussians"] == 0 and results["steps"] == 2
     assert json.loads((tmp_path / "run" / "results.json").read_text())["all_pruned"] is True
     assert (tmp_path / "run" / "DONE").exists() and not (tmp_path / "run" / "FAILED.json").exists()
+
+
+def test_resource_limits_stop_the_run_with_a_clear_error(capture):
+    from lhgs.train.limits import ResourceLimitError
+
+    with pytest.raises(ResourceLimitError, match="step 0: gaussians .* exceeds the limit 10 .*limits.max_gaussians"):
+        train(capture, load_train_config("3dgs", "smoke", BASE + ["steps=5", "limits.max_gaussians=10"]))
+    with pytest.raises(ResourceLimitError, match="step 0: memory mb .* exceeds the limit 1 "):
+        train(capture, load_train_config("3dgs", "smoke", BASE + ["steps=5", "limits.max_memory_mb=1"]))

@@ -26,6 +26,7 @@ def run(args: argparse.Namespace) -> int:
 
     from lhgs.config import config_hash, from_dict, to_dict
     from lhgs.data.capture import Capture
+    from lhgs.data.validate import validate_capture
     from lhgs.errors import ConfigError
     from lhgs.init.cache import load_or_run
     from lhgs.init.ply import write_ply
@@ -40,6 +41,7 @@ def run(args: argparse.Namespace) -> int:
         except (OSError, tomllib.TOMLDecodeError) as err:
             raise ConfigError(args.config, "<file>", f"unreadable TOML ({err})") from None
     config = from_dict(cls, table, source=args.config or "--config")
+    validate_capture(args.capture)  # every file read once: a broken one fails before anything is written
     capture = Capture.load(args.capture)
     if args.no_cache:
         start = time.perf_counter()

@@ -37,7 +37,9 @@ def facts_of(spec: SceneSpec) -> SceneFacts:
             poses_exact=cfg.drift.translation_m_per_s == 0 and cfg.drift.rotation_deg_per_s == 0,
         )
     from lhgs.data.capture import Capture
+    from lhgs.data.validate import validate_capture
 
+    validate_capture(spec.capture)  # before the sweep writes anything
     return capture_facts(Capture.load(spec.capture))
 
 

@@ -27,6 +27,7 @@ from lhgs.pose.residual import ResidualPose
 from lhgs.registry import build_config
 from lhgs.registry import get as get_entry
 from lhgs.tone.affine import AffineTone
+from lhgs.train.limits import LimitsConfig
 
 SLOT_TABLES = ("model", "init", "strategy", "pose", "tone", "backend")
 # The project's data folders sit beside the package (an editable checkout).
@@ -80,6 +81,7 @@ class TrainConfig:
     gaussians: GaussianInitConfig = field(default_factory=GaussianInitConfig)
     optim: OptimConfig = field(default_factory=OptimConfig)
     eval: EvalConfig = field(default_factory=EvalConfig)
+    limits: LimitsConfig = field(default_factory=LimitsConfig)
     # What is optimised: explicit Gaussians, or Scaffold-GS's anchors and decoders.
     model: dict[str, Any] = field(default_factory=lambda: {"name": "gaussians"})
     init: dict[str, Any] = field(default_factory=lambda: {"name": "plane_scaffold"})

@@ -119,6 +119,7 @@ def train(capture: Capture, cfg: TrainConfig, on_curve: CurveHook | None = None,
             opt.step()
         watch.lap("optimizer")
         strategy.step_post_backward(ctx)
+        cfg.limits.check(step, len(model))
         model.zero_grad()
         for opt in aux_optims:
             opt.zero_grad()

@@ -12,6 +12,7 @@ from typing import Any
 import torch
 
 from lhgs.data.capture import Capture
+from lhgs.data.validate import validate_capture
 from lhgs.eval.image_metrics import psnr, ssim
 from lhgs.eval.lpips import load_lpips
 from lhgs.eval.predictions import render_view, write_predictions
@@ -35,6 +36,7 @@ def run(capture_dir: str | Path, cfg: TrainConfig, out: str | Path, overrides: l
         live: bool | None = None, extra_ids: dict[str, Any] | None = None) -> dict[str, Any]:
     """Train and evaluate ``cfg`` on the capture; returns the results written to ``out/results.json``.
     ``extra_ids`` join (and may replace) the ids: a sweep's run id, row label, scene name and study."""
+    validate_capture(capture_dir)  # a broken capture fails here, before the run folder exists
     capture = Capture.load(capture_dir)
     reset_peak()
     rundir = RunDir.create(out)
