@@ -21,6 +21,7 @@ COMMANDS = {
     "sweep": "lhgs.cli.sweep",
     "report": "lhgs.cli.report",
     "regress": "lhgs.cli.regress",
+    "stability": "lhgs.cli.stability",
 }
 
 # Exit code for bad input (a capture or config that violates its format).

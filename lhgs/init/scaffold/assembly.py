@@ -58,6 +58,11 @@ from lhgs.init.scaffold.lifting import (
 from lhgs.init.scaffold.segmentation import Segmentation, SegmentationConfig, segment_pixels, segment_planes
 from lhgs.init.scaffold.inverse_shift import inverse_to_depth
 from lhgs.init.scaffold.prior_normals import facing_unit_normals
+
+# Most a frame's prior may exceed its 10th percentile by (a room spans less than two orders of
+# magnitude; the margin leaves real far pixels alone, the low quantile holds while up to 90 % of
+# the pixels are broken): beyond it a value is a broken pixel.
+MAX_PRIOR_SPAN = 1000.0
 from lhgs.init.scaffold.points import ScaffoldPoints
 from lhgs.init.voxel import downsample_to_count
 from lhgs.init.scaffold.warp.alignment import WarpAlignmentConfig, refine_with_warps
@@ -194,6 +199,13 @@ class PlaneScaffold:
             prior, seg = self._inverse_to_depth(prior, rays, normals, reference, stats)
         positive = prior > 0
         stats.nonpositive_prior_pixels += int((~positive).sum())
+        # Values far beyond the frame's own range are broken pixels (a network's overflow),
+        # dropped like non-positive ones.
+        if positive.any():
+            plausible = prior <= MAX_PRIOR_SPAN * float(np.percentile(prior[positive], 10))
+            stats.implausible_prior_pixels += int((positive & ~plausible).sum())
+            positive &= plausible
+            prior = np.where(plausible, prior, 0.0)
         if reference and not positive.any():
             raise CaptureError(frame.maps["prior_depth_file_path"], f"frames[{i}].prior_depth_file_path", "no positive value", "the first training frame sets the scaffold's scale and needs positive prior depth")
         singular = not positive.any() or is_singular(prior[positive], self.alignment.min_relative_spread)
@@ -340,6 +352,7 @@ class _ScaffoldStats:
     consensus_planes: int = 0  # physical planes seen by two or more frames
     consensus_observations: int = 0  # (frame, segment) planes that took part
     nonpositive_prior_pixels: int = 0
+    implausible_prior_pixels: int = 0  # above MAX_PRIOR_SPAN x the frame's 10th percentile
     frames_without_planar_shift: int = 0  # too few oblique plane pixels: the pairs place their shift
     inverse_frames_without_shift: int = 0  # inverse priors converted with b = 0 (no trusted planar fit)
     inverse_unmapped_pixels: int = 0  # inverse-prior pixels with 0 < p <= b: no depth

@@ -31,6 +31,9 @@ from lhgs.init.sfm.sphere_reconstruction import SphereReconstruction, SphereSolv
 from lhgs.registry import register
 
 NAME = "spherical_sfm"
+# A sphere this small is a pure rotation (no parallax to triangulate with): round-off leaves
+# the fitted radius at ~1e-16 m instead of 0, so zero itself is no test.
+MIN_RADIUS_M = 1e-3
 
 
 @register("init", NAME)
@@ -55,9 +58,7 @@ class SphericalSfmInit:
         device = capture.viewmats()  # [N, 4, 4]
         centre, radius_fit, sphere_rms_m = fit_sphere(device[train])
         radius = self.radius_m if self.radius_m is not None else radius_fit
-        if radius <= 0:
-            raise InitError(capture.root, NAME, f"device poses fit a sphere of radius {radius_fit:.3g} m: "
-                            "the cameras do not look outward from a common centre")
+        check_radius(capture.root, radius, radius_fit)
         intr = shared_intrinsics(capture, list(range(len(capture))))
         focal_px = np.array([intr.fx, intr.fy])
         with tempfile.TemporaryDirectory(prefix="lhgs_sphere_") as tmp:
@@ -127,3 +128,10 @@ def _first_frames(recon: SphereReconstruction) -> np.ndarray:
     first = np.full(recon.tracks.num_tracks, np.iinfo(np.int32).max)
     np.minimum.at(first, recon.tracks.track, recon.tracks.frame)
     return first.astype(np.int32)
+
+
+def check_radius(root: Path, radius: float, radius_fit: float) -> None:
+    """Refuse a sphere too small to triangulate on (InitError naming the fitted radius)."""
+    if not radius > MIN_RADIUS_M:
+        raise InitError(root, NAME, f"device poses fit a sphere of radius {radius_fit:.3g} m (at most "
+                        f"{MIN_RADIUS_M} m): a pure rotation, or cameras that do not look outward from a common centre")
