@@ -10,7 +10,7 @@ import numpy as np
 import pandas as pd
 
 from lhgs.report.collect import Row
-from lhgs.report.time_curves import read_curve
+from lhgs.report.time_curves import plot_error_vs_time, read_curve
 
 
 def curves(rows: list[Row]) -> dict[str, dict[str, pd.DataFrame]]:
@@ -73,35 +73,11 @@ def default_levels(panels: dict[str, dict[str, pd.DataFrame]], metric: str = "ps
     return [float(top - d) for d in (4, 3, 2, 1, 0)]
 
 
-def plot(panels: dict[str, dict[str, pd.DataFrame]], out_stem: Path, metric: str = "psnr", columns: int = 3) -> list[Path]:
+def plot(panels: dict[str, dict[str, pd.DataFrame]], out_stem: Path, metric: str = "psnr") -> list[Path]:
     """``out_stem``.png and .pdf: a panel per scene and a last one of the mean over scenes."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     shown = dict(panels)
     mean = averaged(panels, metric)
     if len(panels) > 1 and mean:
         shown["mean over scenes"] = mean
-    n = len(shown)
-    cols = max(1, min(columns, n))
-    rows = (n + cols - 1) // cols
-    fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 3.2 * rows), squeeze=False)
-    for ax, (scene, lines) in zip(axes.flat, shown.items()):
-        for label, frame in lines.items():
-            ax.plot(frame["train_s"], frame[metric], marker="." if scene != "mean over scenes" else None, label=label)
-        ax.set_title(scene)
-        ax.set_xlabel("training time (s)")
-        ax.set_ylabel(f"test {metric.upper()}" + (" (dB)" if metric == "psnr" else ""))
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=7)
-    for ax in list(axes.flat)[n:]:
-        ax.set_visible(False)
-    fig.tight_layout()
-    out_stem.parent.mkdir(parents=True, exist_ok=True)
-    paths = [out_stem.with_suffix(".png"), out_stem.with_suffix(".pdf")]
-    for path in paths:
-        fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return paths
+    png = plot_error_vs_time(shown, out_stem.with_suffix(".png"), metric, also=("pdf",))
+    return [png, png.with_suffix(".pdf")]

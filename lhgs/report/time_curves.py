@@ -24,8 +24,9 @@ def read_curve(path: str | Path) -> pd.DataFrame:
 
 
 def plot_error_vs_time(panels: dict[str, dict[str, pd.DataFrame]], out: str | Path, metric: str = "psnr",
-                       columns: int = 3) -> Path:
-    """One PNG at ``out``: a panel per scene (``panels`` scene -> method -> curve frame)."""
+                       columns: int = 3, also: tuple[str, ...] = ()) -> Path:
+    """One figure at ``out`` (its suffix the format), and beside it in the ``also`` formats
+    (e.g. ``("pdf",)``): a panel per scene (``panels`` scene -> method -> curve frame)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -48,6 +49,7 @@ def plot_error_vs_time(panels: dict[str, dict[str, pd.DataFrame]], out: str | Pa
     fig.tight_layout()
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=120)
+    for path in (out, *(out.with_suffix("." + ext) for ext in also)):
+        fig.savefig(path, dpi=120)
     plt.close(fig)
     return out
