@@ -94,3 +94,39 @@ def test_peak_memory_is_per_run_within_one_process():
     del big
     reset_peak()
     assert peak_mb() < high - 200
+
+
+TRAINING = '''
+name = "backends"
+profile = "smoke"
+[base]
+method = "3dgs"
+steps = 100
+"init.target_points" = 3000
+"strategy.refine_every" = 1500
+"strategy.reset_every" = 1000000
+"strategy.max_gaussians" = 8000
+"eval.ttr_steps" = 2
+[grid]
+"backend.name" = ["cpu", "torch"]
+[[scene]]
+room = "playroom"
+priors = "good"
+synth = { width = 48, height = 36, frames = 12, spp = 1 }
+'''
+
+
+def test_the_torch_backend_agrees_with_cpu_within_the_documented_tolerance(tmp_path):
+    """One room trained to ~15 dB on each backend: metrics within 1 dB PSNR and 0.06 SSIM
+    (decisions.md, Reproducibility: round-off gradients of either sign, which Adam's 1e-15 eps
+    turns into full steps, move split children by ~1.5 mm, and densification compounds it;
+    measured 0.62 dB and 0.046 here)."""
+    from lhgs.report.collect import collect
+
+    grid = tmp_path / "backends.toml"
+    grid.write_text(TRAINING)
+    run_sweep(grid, tmp_path / "out", progress=False)
+    rows = {r.label: r.metrics for r in collect(tmp_path / "out")}
+    cpu, torch_ = rows["backend.name=cpu"], rows["backend.name=torch"]
+    assert cpu["psnr"] > 12.0  # it trained (black renders score ~7 dB)
+    assert abs(cpu["psnr"] - torch_["psnr"]) < 1.0 and abs(cpu["ssim"] - torch_["ssim"]) < 0.06
