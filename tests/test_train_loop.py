@@ -169,3 +169,24 @@ def test_resource_limits_stop_the_run_with_a_clear_error(capture):
         train(capture, load_train_config("3dgs", "smoke", BASE + ["steps=5", "limits.max_gaussians=10"]))
     with pytest.raises(ResourceLimitError, match="step 0: memory mb .* exceeds the limit 1 "):
         train(capture, load_train_config("3dgs", "smoke", BASE + ["steps=5", "limits.max_memory_mb=1"]))
+
+
+def test_an_init_with_its_own_poses_moves_the_test_views_too(capture, monkeypatch):
+    import dataclasses
+
+    import numpy as np
+
+    real = loop.load_or_run
+
+    def with_poses(cap, config):
+        result, hit = real(cap, config)
+        shifted = cap.viewmats().copy()
+        shifted[:, :3, 3] += np.array([0.01, 0.0, 0.0])  # the init's own frame, 1 cm off
+        return dataclasses.replace(result, viewmats=shifted), hit
+
+    monkeypatch.setattr(loop, "load_or_run", with_poses)
+    trained = train(capture, load_train_config("3dgs", "smoke", BASE + ["steps=2"]))
+    for views in (trained.scene.train, trained.scene.test):
+        want = capture.viewmats(views.frame_ids)
+        want[:, :3, 3] += np.array([0.01, 0.0, 0.0])
+        np.testing.assert_allclose(views.cameras.viewmats.numpy(), want, atol=1e-6)

@@ -72,8 +72,10 @@ def train(capture: Capture, cfg: TrainConfig, on_curve: CurveHook | None = None,
     scale = cfg.scene_scale or scene_scale(train_views.cameras.viewmats)
     start = init_gaussians(init.points, cfg.gaussians)
     model = modules.model.build(start, cfg.optim, scale)
-    if init.viewmats is not None:  # an init that estimates its own poses replaces the device poses
-        train_views.cameras.viewmats = torch.as_tensor(init.viewmats[train_views.frame_ids], dtype=torch.float32)
+    if init.viewmats is not None:  # an init that estimates its own poses replaces the device poses,
+        # of the test views too: they must live in the frame the Gaussians are built in
+        for views in (train_views, scene.test):
+            views.cameras.viewmats = torch.as_tensor(init.viewmats[views.frame_ids], dtype=torch.float32).reshape(-1, 4, 4)
     n_train = len(train_views.frame_ids)
     pose, tone = modules.pose.build(n_train), modules.tone.build(n_train)
     aux_optims = [o for o in (modules.pose.optimizer(pose, cfg.steps), modules.tone.optimizer(tone, cfg.steps)) if o]
