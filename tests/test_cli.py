@@ -8,9 +8,12 @@ from lhgs.cli import COMMANDS, build_parser
 
 def test_help_lists_every_subcommand_with_one_line():
     out = subprocess.run([sys.executable, "-m", "lhgs", "--help"], capture_output=True, text=True, check=True).stdout
+    lines = out.splitlines()
     for name in COMMANDS:
-        line = next(l for l in out.splitlines() if l.strip().startswith(name + " "))
-        assert len(line.split(None, 1)[1]) > 10, line
+        # argparse puts the help of a name longer than its column on the next line
+        i = next(i for i, l in enumerate(lines) if l.strip() == name or l.strip().startswith(name + " "))
+        text = lines[i].strip()[len(name):].strip() or lines[i + 1].strip()
+        assert len(text) > 10, lines[i]
 
 
 def test_unknown_subcommand_is_a_usage_error(capsys):
