@@ -171,7 +171,8 @@ def _infinite_lr() -> Observation:
     try:
         load_train_config("3dgs", "smoke", ["optim.scales_lr=inf"])
     except ConfigError as err:
-        return Observation(f"ConfigError: {err}", None, err.key == "optim.scales_lr")
+        # key and problem only: the source names the method and profile files by their paths
+        return Observation(f"ConfigError: {err.key}: {err.problem}", None, err.key == "optim.scales_lr")
     return Observation("accepted", None, False)
 
 
