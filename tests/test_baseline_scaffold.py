@@ -20,7 +20,7 @@ from lhgs.registry import get as registry_get
 from lhgs.strategy.anchor import AnchorStrategy
 from lhgs.train.clock import Clock
 from lhgs.train.config import build_modules, load_train_config
-from lhgs.train.context import Cameras, Render, StepContext
+from lhgs.train.context import Cameras, StepContext
 from lhgs.train.render_views import render_views
 from lhgs.train.run import run
 from tests.train_scenes import cache_env, one_thread  # noqa: F401  (module-wide autouse fixtures)

@@ -37,11 +37,10 @@ def write_report(rows: list[Row], out: str | Path, study: str, paper: str | None
     write_text_atomic(out / "tidy.csv", frame.to_csv(index=False))
     reused = reused_cells(frame)
     tables = {m: per_scene(frame, m) for m in TABLE_METRICS}
+    texts = {m: markdown(table, _digits(m), reused) for m, table in tables.items()}
     for metric, table in tables.items():
         write_text_atomic(out / f"{metric}.csv", table.to_csv())
-        write_text_atomic(out / f"{metric}.md", markdown(table, 0 if metric in ("n_gaussians", "peak_mem_mb") else
-                                                         1 if metric.endswith("_s") else 2 if "psnr" in metric else 3,
-                                                         reused))
+        write_text_atomic(out / f"{metric}.md", texts[metric])
     theirs = paper_numbers(paper)
     if theirs:  # the paper's rows of the methods this study has
         ours = set(tables["psnr"].index)
@@ -57,23 +56,30 @@ def write_report(rows: list[Row], out: str | Path, study: str, paper: str | None
         figures.plot(panels, out / "error_vs_time")
         levels = figures.default_levels(panels)
         reach = figures.time_to_levels(panels, levels)
+        reach_text = markdown(reach, 1)
         write_text_atomic(out / "time_to_psnr.csv", reach.to_csv())
-        write_text_atomic(out / "time_to_psnr.md", markdown(reach, 1))
-    lines += ["## Test PSNR after test-time refinement (dB)", "", markdown(tables["psnr_ttr"], 2, reused),
-              "## Test PSNR before refinement (dB)", "", markdown(tables["psnr"], 2, reused),
-              "## Training seconds", "", markdown(tables["train_s"], 1, reused)]
+        write_text_atomic(out / "time_to_psnr.md", reach_text)
+    lines += ["## Test PSNR after test-time refinement (dB)", "", texts["psnr_ttr"],
+              "## Test PSNR before refinement (dB)", "", texts["psnr"], "## Training seconds", "", texts["train_s"]]
     if reused:
         lines += ["Cells marked * show another row's run: the differences are no-ops on that scene "
                   "(the reasons are in `tidy.csv`'s source_run_id and the sweep's `sweep.json`).", ""]
     if panels:
         lines += ["## Error against run time", "", "![error against run time](error_vs_time.png)", "",
                   "Seconds of training to first reach each test PSNR (mean over scenes; - : some scene never does):", "",
-                  markdown(reach, 1)]
+                  reach_text]
     lines += ["## Files", "", "- `tidy.csv`; per metric `METRIC.csv` and `METRIC.md`: " + ", ".join(TABLE_METRICS),
               "- `table.tex` (after refinement) and `table_before_ttr.tex`: booktabs, `\\best` / `\\second` macros",
               "- `error_vs_time.png` / `.pdf`, `time_to_psnr.csv` / `.md`", ""]
     write_text_atomic(out / "summary.md", "\n".join(lines))
     return out / "summary.md"
+
+
+def _digits(metric: str) -> int:
+    """Decimals a metric's table shows: counts whole, seconds to a tenth, PSNR to 0.01 dB, the rest to 0.001."""
+    if metric in ("n_gaussians", "peak_mem_mb"):
+        return 0
+    return 1 if metric.endswith("_s") else 2 if "psnr" in metric else 3
 
 
 def paper_numbers(key: str | None) -> tuple[pd.DataFrame, str] | None:

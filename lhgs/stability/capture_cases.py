@@ -17,6 +17,7 @@ from typing import Callable
 import cv2
 import numpy as np
 
+from lhgs.data.capture import Capture
 from lhgs.stability.case import Case, Observation
 
 # 100 steps with the smoke profile's clock would refine every step and reset opacities every 10:
@@ -81,11 +82,6 @@ def _edit_images(capture: Path, frames: list[int], fn: Callable[[np.ndarray], np
         cv2.imwrite(str(path), np.clip(fn(image), 0, 255).astype(np.uint8))
 
 
-def _train_ids(capture: Path) -> list[int]:
-    meta = json.loads((capture / "transforms.json").read_text())
-    return [i for i, f in enumerate(meta["frames"]) if f.get("split", "train") == "train"]
-
-
 def cases(rooms: Rooms) -> list[Case]:
     def run_case(name: str, module: str, expected: str, prepare: Callable[[], Path], method: str = "lighthousegs",
                  extra: list[str] = (), judge=None) -> Case:
@@ -103,14 +99,14 @@ def cases(rooms: Rooms) -> list[Case]:
 
     def gains() -> Path:
         cap = rooms.copy("gains")
-        ids = _train_ids(cap)
+        ids = Capture.load(cap).train_indices
         _edit_images(cap, ids[1:2], lambda im: im * 0.05)
         _edit_images(cap, ids[2:3], lambda im: im * 20.0)
         return cap
 
     def extremes() -> Path:
         cap = rooms.copy("extremes")
-        ids = _train_ids(cap)
+        ids = Capture.load(cap).train_indices
         _edit_images(cap, ids[:1], lambda im: im * 0 + 255)
         _edit_images(cap, ids[1:2], lambda im: im * 0)
         return cap

@@ -3,8 +3,6 @@ and its ``torch`` twin: outputs and gradients must be finite, and the two backen
 
 from __future__ import annotations
 
-import math
-
 import torch
 from torch import Tensor
 

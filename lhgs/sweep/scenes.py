@@ -10,7 +10,7 @@ from pathlib import Path
 from lhgs.config import config_hash, from_dict, to_dict
 from lhgs.errors import ConfigError
 from lhgs.sweep.grid import SceneSpec
-from lhgs.train.config import deep_merge
+from lhgs.train.config import deep_merge, nest
 
 
 def synth_config(spec: SceneSpec, source: str = "grid"):
@@ -24,18 +24,8 @@ def synth_config(spec: SceneSpec, source: str = "grid"):
         cfg = with_prior_level(cfg, spec.priors)
     data = to_dict(cfg)
     for key, value in spec.synth.items():
-        data = deep_merge(data, _nested(key, value))
+        data = deep_merge(data, nest(key, value))
     return from_dict(SynthConfig, data, source=source, prefix=f"scene[{spec.label}].synth.")
-
-
-def _nested(dotted: str, value) -> dict:
-    out: dict = {}
-    node = out
-    parts = dotted.split(".")
-    for part in parts[:-1]:
-        node = node.setdefault(part, {})
-    node[parts[-1]] = value
-    return out
 
 
 def scene_folder(spec: SceneSpec, scenes_dir: Path) -> Path:

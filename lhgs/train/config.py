@@ -181,9 +181,14 @@ def parse_override(item: str) -> dict[str, Any]:
         value = tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:
         value = text
+    return nest(key.strip(), value)
+
+
+def nest(dotted: str, value: Any) -> dict[str, Any]:
+    """``a.b.c``, value -> {"a": {"b": {"c": value}}}."""
     out: dict[str, Any] = {}
     node = out
-    parts = key.strip().split(".")
+    parts = dotted.split(".")
     for part in parts[:-1]:
         node = node.setdefault(part, {})
     node[parts[-1]] = value

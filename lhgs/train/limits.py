@@ -8,13 +8,11 @@ other run of a sweep too, and a run that large has no result worth waiting for o
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 
 from lhgs.config import require_positive
 from lhgs.errors import LhgsError
-
-_PAGE = os.sysconf("SC_PAGE_SIZE") if hasattr(os, "sysconf") else 4096
+from lhgs.run.memory import physical_memory_mb, resident_mb
 
 
 class ResourceLimitError(LhgsError):
@@ -48,19 +46,3 @@ class LimitsConfig:
             rss = resident_mb()
             if rss is not None and rss > limit:
                 raise ResourceLimitError(step, "memory mb", rss, limit)
-
-
-def resident_mb() -> float | None:
-    """The process's resident memory now (MiB), where /proc tells it."""
-    try:
-        with open("/proc/self/statm") as fh:
-            return int(fh.read().split()[1]) * _PAGE / 2**20
-    except (OSError, ValueError, IndexError):
-        return None
-
-
-def physical_memory_mb() -> float | None:
-    try:
-        return os.sysconf("SC_PHYS_PAGES") * _PAGE / 2**20
-    except (ValueError, OSError, AttributeError):
-        return None
