@@ -13,4 +13,10 @@ if "NUMBA_THREADING_LAYER_PRIORITY" not in _os.environ:
     if "numba" in _sys.modules:  # imported before lhgs: its config has already read the environment
         _sys.modules["numba"].config.THREADING_LAYER_PRIORITY = _LAYERS.split()
 
+# The numerics mode (lhgs.numerics) pins the instruction set of torch, MKL, oneDNN, numba, NumPy
+# and OpenCV through variables they read on first use: set here, before any of them is imported.
+from lhgs import numerics as _numerics  # noqa: E402
+
+_numerics.select(_numerics.active())
+
 __version__ = "0.1.0"

@@ -1,6 +1,7 @@
 """Reports from hand-made results files: the tidy table, per-scene tables with means and reused
-marks (golden Markdown), the paper-layout LaTeX (golden, and compiled where a LaTeX engine is
-installed), error against time, and metric regression passing and failing."""
+marks (golden Markdown; one seed, so only the mean column is ranked), the paper-layout LaTeX
+(golden, and compiled where a LaTeX engine is installed, with and without the spreads), error
+against time, and metric regression passing and failing."""
 
 from __future__ import annotations
 
@@ -17,7 +18,7 @@ from lhgs.report.collect import collect
 from lhgs.report.figures import time_to_reach
 from lhgs.report.regress import compare, parse_tol, read_reference
 from lhgs.report.write import write_report
-from tests.report_fixtures import make_sweep
+from tests.report_fixtures import make_seeded_sweep, make_sweep
 
 GOLDEN = Path(__file__).parent / "golden"
 
@@ -38,7 +39,10 @@ def test_report_files_match_the_golden_ones(tmp_path):
     tidy = pd.read_csv(out / "tidy.csv")
     assert len(tidy) == 6 * len(tidy["metric"].unique())
     assert (out / "error_vs_time.png").stat().st_size > 0 and (out / "error_vs_time.pdf").stat().st_size > 0
-    assert "![error against run time](error_vs_time.png)" in (out / "summary.md").read_text()
+    summary = (out / "summary.md").read_text()
+    assert "![error against run time](error_vs_time.png)" in summary
+    assert "- psnr_ttr: one seed: per-scene columns are not tested" in summary
+    assert "- psnr_ttr, mean column: not tested (2 paired scene×seed pairs, fewer than 3)" in summary
 
 
 def test_latex_compiles_in_a_minimal_document(tmp_path):
@@ -49,16 +53,22 @@ def test_latex_compiles_in_a_minimal_document(tmp_path):
     assert tex.count("\\toprule") == tex.count("\\midrule") == tex.count("\\bottomrule") == 1
     body = tex.split("\\midrule")[1].split("\\bottomrule")[0].strip().splitlines()
     widths = {line.count("&") for line in body}
-    assert widths == {9} and any("(paper)" in line for line in body) and "\\best{" in tex
+    # One seed on two scenes: too few paired units for any mark (lhgs.report.ranking.MIN_UNITS).
+    assert widths == {9} and any("(paper)" in line for line in body) and "\\best{" not in tex
     engine = shutil.which("pdflatex")
     if engine is None:
         pytest.skip("no LaTeX engine installed: checked structurally only")
-    doc = tmp_path / "doc.tex"
-    doc.write_text("\\documentclass{article}\n\\usepackage{booktabs}\n\\begin{document}\n"
-                   f"\\input{{{out / 'table.tex'}}}\n\\end{{document}}\n")
-    done = subprocess.run([engine, "-interaction=nonstopmode", "-halt-on-error", doc.name], cwd=tmp_path,
-                          capture_output=True, text=True)
-    assert done.returncode == 0, done.stdout[-2000:]
+    seeded = tmp_path / "seeded"
+    write_report(collect(make_seeded_sweep(tmp_path / "seeded_sweep")), seeded, "seeded")  # uses \pmstd and \tied
+    tables = "".join(f"\\input{{{p}}}\n" for p in (out / "table.tex", seeded / "table.tex"))
+    # As written, and camera-ready: \pmstd defined empty first hides every spread.
+    for name, preamble in (("doc", ""), ("camera", "\\newcommand{\\pmstd}[1]{}\n")):
+        doc = tmp_path / f"{name}.tex"
+        doc.write_text(f"\\documentclass{{article}}\n\\usepackage{{booktabs}}\n{preamble}\\begin{{document}}\n"
+                       f"{tables}\\end{{document}}\n")
+        done = subprocess.run([engine, "-interaction=nonstopmode", "-halt-on-error", doc.name], cwd=tmp_path,
+                              capture_output=True, text=True)
+        assert done.returncode == 0, done.stdout[-2000:]
 
 
 def test_time_to_reach_interpolates_between_curve_points():

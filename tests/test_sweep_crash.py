@@ -47,7 +47,7 @@ def done(out: Path) -> list[Path]:
 
 def metric_tables(out: Path) -> dict[str, pd.DataFrame]:
     frame = tidy(collect(out))
-    return {m: per_scene(frame, m) for m in ("psnr", "ssim", "psnr_ttr", "ssim_ttr", "n_gaussians")}
+    return {m: per_scene(frame, m).mean for m in ("psnr", "ssim", "psnr_ttr", "ssim_ttr", "n_gaussians")}
 
 
 def test_sigkill_during_a_run_then_restart(tmp_path):

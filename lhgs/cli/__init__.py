@@ -40,6 +40,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from lhgs import numerics
+
+    # `--set numerics=native` must reach torch before its first import: select it now, while only
+    # argparse is loaded (a process that already computed keeps its mode; the run checks it).
+    mode = numerics.mode_of_argv(sys.argv[1:] if argv is None else argv)
+    if mode in numerics.MODES and "torch" not in sys.modules:
+        numerics.select(mode)
     args = build_parser().parse_args(argv)
     try:
         return int(args._run(args) or 0)

@@ -1,7 +1,8 @@
 """On-disk cache of initializations: one computation per (capture, init config), shared by every
 run that needs it.
 
-Key: the entry name, ``lhgs.config.config_hash`` of its config, and a fingerprint of the
+Key: the entry name, ``lhgs.config.config_hash`` of its config, the numerics mode's tag (an
+init computed for one instruction set is not another's, ``lhgs.numerics``), and a fingerprint of the
 capture (the bytes of transforms.json plus the size and modification time of every file it
 references). Size and mtime rather than a content hash keep a lookup at a few milliseconds;
 rewriting a file with identical bytes therefore misses once, which is safe.
@@ -18,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from lhgs import numerics
 from lhgs.config import config_hash, to_dict
 from lhgs.data.capture import TRANSFORMS, Capture
 from lhgs.init.base import InitResult, PointCloud
@@ -42,7 +44,7 @@ def capture_fingerprint(capture: Capture) -> str:
 def cache_path(capture: Capture, config: object, cache_dir: Path | None = None) -> Path:
     name = type(config).registry_name  # set by @register
     folder = Path(cache_dir) if cache_dir is not None else default_cache_dir(capture)
-    return folder / "init" / f"{name}-{config_hash(config)}-{capture_fingerprint(capture)}.npz"
+    return folder / "init" / f"{name}-{config_hash(config)}-{numerics.tag()}-{capture_fingerprint(capture)}.npz"
 
 
 def load_or_run(capture: Capture, config: object, cache_dir: Path | None = None) -> tuple[InitResult, bool]:

@@ -1,21 +1,24 @@
 """Builds and loads the compiled CPU renderer kernels (``lhgs/render/csrc``) on first use.
 
-The extension is compiled with ``-march=native``, so a build is only valid on CPUs with
-the same instruction set: the build name carries a hash of this CPU's model and feature
-flags, and a cache shared between different machines keeps one build per CPU kind.
+In the reproducible numerics mode (``lhgs.numerics``) the extension is compiled for one fixed
+level, x86-64-v3 (AVX2 + FMA) on x86 and the baseline elsewhere, so every CPU of that level runs
+the same instructions; its build name carries the level and the compiler version. In the native
+mode it is compiled with ``-march=native`` and its name carries a hash of this CPU's model and
+flags, so a cache shared between machines keeps one build per CPU kind.
 The build directory is ``$TORCH_EXTENSIONS_DIR`` when set, else ``~/.cache/lhgs``.
 """
 
 from __future__ import annotations
 
 import functools
-import hashlib
 import os
-import platform
+import re
 import shutil
+import subprocess
 from pathlib import Path
 from types import ModuleType
 
+from lhgs import numerics
 from lhgs.errors import LhgsError
 
 CSRC = Path(__file__).with_name("csrc")
@@ -23,9 +26,12 @@ SOURCES = (
     "raster_common.cpp", "raster_fwd.cpp", "raster_bwd.cpp", "projection_fwd.cpp", "projection_bwd.cpp",
     "isect.cpp", "bindings.cpp",
 )
-# -O3 for loop vectorisation; -march=native for AVX2/AVX-512 lanes (see the decisions doc);
-# no -ffast-math: it would change the threshold comparisons the twin must agree with.
-CXX_FLAGS = ("-O3", "-march=native", "-fopenmp")
+# -O3 for loop vectorisation; no -ffast-math: it would change the threshold comparisons the
+# twin must agree with, and reassociate sums by vector width.
+BASE_FLAGS = ("-O3", "-fopenmp")
+# The instruction set per reproducible level; GCC's default FMA contraction is then the same on
+# every CPU of the level.
+LEVEL_FLAGS = {"x86-64-v3": ("-march=x86-64-v3", "-mtune=generic"), "armv8-a": ("-march=armv8-a",), "generic": ()}
 LD_FLAGS = ("-fopenmp",)
 
 
@@ -45,14 +51,27 @@ def cxx_compiler() -> str:
     return path
 
 
-def cpu_tag() -> str:
-    """Short hash of this CPU's model and feature flags: the ISA a native build targets."""
-    info = platform.machine() + platform.processor()
-    cpuinfo = Path("/proc/cpuinfo")
-    if cpuinfo.exists():
-        lines = cpuinfo.read_text().splitlines()
-        info += "".join(line for line in lines if line.startswith(("model name", "flags")))[:4096]
-    return hashlib.sha256(info.encode()).hexdigest()[:10]
+def compile_flags(mode: str | None = None) -> tuple[str, ...]:
+    """The C++ flags of the build ``mode`` (default: this process's numerics mode) loads."""
+    mode = mode or numerics.active()
+    return BASE_FLAGS + (("-march=native",) if mode == "native" else LEVEL_FLAGS[numerics.isa_level()])
+
+
+def build_name(mode: str | None = None) -> str:
+    """Module name of the build: its level (or the native CPU's tag) and the compiler version."""
+    mode = mode or numerics.active()
+    target = f"native_{numerics.cpu_flags_sha()}" if mode == "native" else numerics.isa_level()
+    return re.sub(r"\W", "_", f"lhgs_raster_cpu_{target}_{_compiler_version()}")
+
+
+@functools.cache
+def _compiler_version() -> str:
+    try:
+        done = subprocess.run([cxx_compiler(), "-dumpfullversion", "-dumpversion"], capture_output=True, text=True,
+                              timeout=30, check=False)
+    except (OSError, subprocess.SubprocessError):
+        return "cxx"
+    return Path(cxx_compiler()).name + (done.stdout.strip() or "unknown")
 
 
 def build_dir() -> Path:
@@ -64,18 +83,25 @@ def build_dir() -> Path:
 
 @functools.cache
 def load() -> ModuleType:
-    """The compiled module (``rasterize_fwd/bwd``, ``project_fwd/bwd``, ``isect_tiles_cpu``); compiles it when needed."""
+    """The compiled module of this process's numerics mode (``rasterize_fwd/bwd``, ``project_fwd/bwd``,
+    ``isect_tiles_cpu``, ``set_kernel_threads``); compiles it when needed."""
     cxx_compiler()
     from torch.utils.cpp_extension import load as load_extension
 
-    name = f"lhgs_raster_cpu_{cpu_tag()}"
+    name = build_name()
     directory = build_dir() / name
     directory.mkdir(exist_ok=True)
-    return load_extension(
+    module = load_extension(
         name=name,
         sources=[str(CSRC / s) for s in SOURCES],
-        extra_cflags=list(CXX_FLAGS),
+        extra_cflags=list(compile_flags()),
         extra_ldflags=list(LD_FLAGS),
         build_directory=str(directory),
         verbose=False,
     )
+    module.set_kernel_threads(numerics.kernel_threads())
+    return module
+
+
+def is_loaded() -> bool:
+    return load.cache_info().currsize > 0

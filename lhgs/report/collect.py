@@ -31,6 +31,8 @@ class Row:
     metrics: dict[str, Any] = field(default_factory=dict)
     curve: Path | None = None  # the shown run's curve.csv
     reasons: list[str] = field(default_factory=list)
+    folder: Path | None = None  # the shown run's folder (its environment.json, for regress)
+    numerics: str | None = None  # the shown run's numerics mode (None: a run from before modes were recorded)
 
 
 def collect(root: str | Path) -> list[Row]:
@@ -42,7 +44,8 @@ def collect(root: str | Path) -> list[Row]:
     runs = _finished_runs(Path(data.get("store", root)))
     if not index.is_file():
         return [Row("runs", i, r["ids"]["method"], r["ids"]["scene"], r["ids"].get("seed", 0), rid, "done", rid,
-                    _metrics(r), folder / "curve.csv") for i, (rid, (r, folder)) in enumerate(sorted(runs.items()))]
+                    _metrics(r), folder / "curve.csv", folder=folder, numerics=r["ids"].get("numerics"))
+                for i, (rid, (r, folder)) in enumerate(sorted(runs.items()))]
     rows = []
     folders = {e.get("run_id"): e.get("folder") for e in data.get("rows", []) if isinstance(e, dict)}
     for i, entry in enumerate(data.get("rows", [])):
@@ -55,11 +58,21 @@ def collect(root: str | Path) -> list[Row]:
         if source in runs:
             results, folder = runs[source]
             row.status = "reused" if source != rid else "done"
-            row.metrics, row.curve = _metrics(results), folder / "curve.csv"
+            row.metrics, row.curve, row.folder = _metrics(results), folder / "curve.csv", folder
+            row.numerics = results["ids"].get("numerics")
         elif (Path(folders.get(source) or entry.get("folder", "")) / "FAILED.json").is_file():
             row.status = "failed"
         rows.append(row)
     return rows
+
+
+def one_numerics_mode(rows: list[Row], source: str) -> str | None:
+    """The numerics mode all ``rows`` share (None if none is recorded); a mix is an error, since
+    one mode's numbers hold on every machine and the other's on one only."""
+    modes = sorted({r.numerics for r in rows if r.numerics is not None})
+    if len(modes) > 1:
+        raise ConfigError(source, "numerics", f"the runs mix modes {' and '.join(modes)}: report each mode apart")
+    return modes[0] if modes else None
 
 
 def _finished_runs(root: Path) -> dict[str, tuple[dict, Path]]:

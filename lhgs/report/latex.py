@@ -1,11 +1,17 @@
 """LaTeX tables in the paper's layout with pandas' Styler: booktabs rules, methods (or ablation
-rows, in grid order) as rows, scenes and then PSNR/SSIM/LPIPS as columns, a mean column, the
-best and second best of each column (ties share the mark) marked with macros a paper can
-restyle, and cells shown from another row's run (``lhgs.sweep.plan``) with a third:
+rows, in grid order) as rows, scenes and then PSNR/SSIM/LPIPS as columns, a mean column. Each
+cell is the mean over seeds followed by its spread over seeds in ``\\pmstd`` (none with one
+seed); the marks of ``lhgs.report.ranking`` (best, second, tied: decided by a paired bootstrap)
+and cells shown from another row's run (``lhgs.sweep.plan``) are macros a paper can restyle:
 
     \\providecommand{\\best}[1]{\\textbf{#1}}
     \\providecommand{\\second}[1]{\\underline{#1}}
+    \\providecommand{\\tied}[1]{#1$^{\\approx}$}
     \\providecommand{\\reused}{$^{*}$}
+    \\providecommand{\\pmstd}[1]{\\,{\\scriptsize$\\pm$#1}}
+
+A camera-ready table that should not show the spreads defines ``\\newcommand{\\pmstd}[1]{}``
+before ``\\input``-ing the table (``\\providecommand`` leaves an existing definition alone).
 
 The paper's numbers, where the study has a counterpart, follow as rows marked "(paper)" and take
 no part in the ranking.
@@ -17,29 +23,34 @@ import math
 
 import pandas as pd
 
-# Direction of each metric: +1 higher is better.
-BETTER = {"psnr": 1, "ssim": 1, "lpips": -1, "psnr_ttr": 1, "ssim_ttr": 1, "lpips_ttr": -1, "depth_abs_rel": -1}
+from lhgs.report.ranking import Ranking
+from lhgs.report.tables import Table
+
 NAMES = {"psnr": "PSNR$\\uparrow$", "ssim": "SSIM$\\uparrow$", "lpips": "LPIPS$\\downarrow$",
          "psnr_ttr": "PSNR$\\uparrow$", "ssim_ttr": "SSIM$\\uparrow$", "lpips_ttr": "LPIPS$\\downarrow$"}
 DIGITS = {"psnr": 2, "psnr_ttr": 2}
 PREAMBLE = ("\\providecommand{\\best}[1]{\\textbf{#1}}\n\\providecommand{\\second}[1]{\\underline{#1}}\n"
-            "\\providecommand{\\reused}{$^{*}$}\n")
+            "\\providecommand{\\tied}[1]{#1$^{\\approx}$}\n\\providecommand{\\reused}{$^{*}$}\n"
+            "\\providecommand{\\pmstd}[1]{\\,{\\scriptsize$\\pm$#1}}\n")
+MACROS = {"best": "\\best", "second": "\\second", "tied": "\\tied"}
 
 
-def paper_table(tables: dict[str, pd.DataFrame], caption: str, label: str,
+def paper_table(tables: dict[str, Table], ranks: dict[str, dict[str, Ranking]], caption: str, label: str,
                 paper: pd.DataFrame | None = None, reused: set[tuple[str, str]] = frozenset()) -> str:
-    """``tables``: metric -> rows by scenes (+ mean), as ``lhgs.report.tables.per_scene``; ``paper``:
-    rows by (scene, metric), the paper's numbers, or None; ``reused``: (row, scene) cells shown
-    from another row's run (marked ``\\reused``)."""
+    """``tables``: metric -> its table (``lhgs.report.tables.per_scene``); ``ranks``: metric ->
+    column -> its ranking (``lhgs.report.ranking.rank_table``); ``paper``: rows by (scene, metric),
+    the paper's numbers, or None; ``reused``: (row, scene) cells shown from another row's run
+    (marked ``\\reused``)."""
     metrics = list(tables)
-    scenes = list(next(iter(tables.values())).columns)
+    first = next(iter(tables.values())).mean
+    scenes, rows = list(first.columns), list(first.index)
     columns = pd.MultiIndex.from_tuples([(s, NAMES.get(m, m)) for s in scenes for m in metrics])
-    rows = list(next(iter(tables.values())).index)
     body = pd.DataFrame(index=rows, columns=columns, dtype=object)
     for m in metrics:
         for s in scenes:
-            marked = {i for i, r in enumerate(rows) if (r, s) in reused}
-            body[(s, NAMES.get(m, m))] = _ranked(tables[m][s], m, marked)
+            marks = ranks[m][s].marks if s in ranks[m] else {}
+            body[(s, NAMES.get(m, m))] = [_cell(tables[m].mean.loc[r, s], tables[m].std.loc[r, s], m, marks.get(r))
+                                          + ("\\reused" if (r, s) in reused else "") for r in rows]
     if paper is not None and not paper.empty:
         extra = pd.DataFrame("", index=[f"{r} (paper)" for r in paper.index], columns=columns, dtype=object)
         for (s, m) in paper.columns:
@@ -54,20 +65,12 @@ def paper_table(tables: dict[str, pd.DataFrame], caption: str, label: str,
     return PREAMBLE + tex
 
 
-def _ranked(values: pd.Series, metric: str, reused: set[int] = frozenset()) -> list[str]:
-    """Cells of one column: the best value(s) in ``\\best``, the next distinct value(s) in
-    ``\\second``; positions in ``reused`` get the ``\\reused`` mark."""
-    sign = BETTER.get(metric, 1)
-    ranks = sorted({round(sign * v, 9) for v in values if _finite(v)}, reverse=True)
-    out = []
-    for i, v in enumerate(values):
-        text = _num(v, metric)
-        if _finite(v) and round(sign * v, 9) == ranks[0]:
-            text = f"\\best{{{text}}}"
-        elif _finite(v) and len(ranks) > 1 and round(sign * v, 9) == ranks[1]:
-            text = f"\\second{{{text}}}"
-        out.append(text + ("\\reused" if i in reused else ""))
-    return out
+def _cell(value, spread, metric: str, mark: str | None) -> str:
+    """One cell: the value, its spread in ``\\pmstd`` where both are numbers, in its mark's macro."""
+    text = _num(value, metric)
+    if _finite(value) and _finite(spread):
+        text += f"\\pmstd{{{_num(spread, metric)}}}"
+    return f"{MACROS[mark]}{{{text}}}" if mark else text
 
 
 def _num(value, metric: str) -> str:

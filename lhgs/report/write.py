@@ -1,7 +1,11 @@
 """``lhgs report``: a study's tables and figures from its rows, into one folder.
 
     tidy.csv                       one row per run, scene and metric
-    METRIC.csv / METRIC.md         rows (grid order) by scenes, with a mean column
+    METRIC.csv                     rows (grid order) by scenes, with a mean column: means over seeds
+    METRIC_std.csv                 the same layout: sample standard deviations over seeds (ddof=1;
+                                   empty with one seed), the mean column's the std over seeds of
+                                   each seed's mean over scenes
+    METRIC.md                      both, as ``mean ± std``, with the ranking's marks
     table.tex                      the paper's layout, after test-time refinement (the paper's protocol)
     table_before_ttr.tex           the same before it
     error_vs_time.png / .pdf       test PSNR against training seconds, per scene and averaged
@@ -9,7 +13,8 @@
     summary.md                     links to all of them, figures embedded
 
 Cells marked * show the numbers of another row's run, whose config is the same on that scene
-once the modules without effect there are off (``lhgs.sweep.plan``).
+once the modules without effect there are off (``lhgs.sweep.plan``). Best / second / tied marks
+come from one ranking per table (``lhgs.report.ranking``), shared by the Markdown and the LaTeX.
 """
 
 from __future__ import annotations
@@ -20,8 +25,10 @@ from pathlib import Path
 import pandas as pd
 
 from lhgs.report import figures
-from lhgs.report.collect import Row
+from lhgs.report.collect import Row, one_numerics_mode
+from lhgs.report.findings import findings
 from lhgs.report.latex import paper_table
+from lhgs.report.ranking import rank_table
 from lhgs.report.tables import markdown, per_scene, reused_cells, tidy
 from lhgs.run.atomic import write_text_atomic
 
@@ -32,26 +39,31 @@ PAPER_FILE = Path(__file__).resolve().parents[2] / "reports" / "paper" / "paper_
 
 def write_report(rows: list[Row], out: str | Path, study: str, paper: str | None = None) -> Path:
     out = Path(out)
+    mode = one_numerics_mode(rows, study)  # before anything is written
     out.mkdir(parents=True, exist_ok=True)
     frame = tidy(rows)
     write_text_atomic(out / "tidy.csv", frame.to_csv(index=False))
     reused = reused_cells(frame)
     tables = {m: per_scene(frame, m) for m in TABLE_METRICS}
-    texts = {m: markdown(table, _digits(m), reused) for m, table in tables.items()}
+    ranks = {m: rank_table(table, m) for m, table in tables.items()}
+    texts = {m: markdown(t.mean, _digits(m), reused, t.std, ranks[m]) for m, t in tables.items()}
     for metric, table in tables.items():
-        write_text_atomic(out / f"{metric}.csv", table.to_csv())
+        write_text_atomic(out / f"{metric}.csv", table.mean.to_csv())
+        write_text_atomic(out / f"{metric}_std.csv", table.std.to_csv())
         write_text_atomic(out / f"{metric}.md", texts[metric])
     theirs = paper_numbers(paper)
     if theirs:  # the paper's rows of the methods this study has
-        ours = set(tables["psnr"].index)
+        ours = set(tables["psnr"].mean.index)
         theirs = (theirs[0].loc[[label for label in theirs[0].index if label in ours]], theirs[1])
     caption = f"{study}: " + "{}" + (f"; paper: {theirs[1]}" if theirs else "")
+    shown = ("psnr", "ssim", "lpips")
     for name, suffix, when in (("table.tex", "_ttr", "after test-time refinement"), ("table_before_ttr.tex", "", "before test-time refinement")):
-        shown = {m: tables[m + suffix] for m in ("psnr", "ssim", "lpips")}
-        write_text_atomic(out / name, paper_table(shown, caption.format(when), f"tab:{study}{suffix}",
-                                                  theirs[0] if theirs and suffix else None, reused))
+        tex = paper_table({m: tables[m + suffix] for m in shown}, {m: ranks[m + suffix] for m in shown},
+                          caption.format(when), f"tab:{study}{suffix}",
+                          theirs[0] if theirs and suffix else None, reused)
+        write_text_atomic(out / name, tex)
     panels = figures.curves(rows)
-    lines = [f"# {study}", "", f"{len(rows)} rows; " + _status_line(rows), ""]
+    lines = [f"# {study}", "", f"{len(rows)} rows; " + _status_line(rows) + f"; numerics: {mode or 'not recorded'}", ""]
     if panels:
         figures.plot(panels, out / "error_vs_time")
         levels = figures.default_levels(panels)
@@ -60,7 +72,8 @@ def write_report(rows: list[Row], out: str | Path, study: str, paper: str | None
         write_text_atomic(out / "time_to_psnr.csv", reach.to_csv())
         write_text_atomic(out / "time_to_psnr.md", reach_text)
     lines += ["## Test PSNR after test-time refinement (dB)", "", texts["psnr_ttr"],
-              "## Test PSNR before refinement (dB)", "", texts["psnr"], "## Training seconds", "", texts["train_s"]]
+              "## Test PSNR before refinement (dB)", "", texts["psnr"], "## Training seconds", "", texts["train_s"],
+              "## Which leads are real", "", *findings(sorted(set(frame["seed"])), tables, ranks)]
     if reused:
         lines += ["Cells marked * show another row's run: the differences are no-ops on that scene "
                   "(the reasons are in `tidy.csv`'s source_run_id and the sweep's `sweep.json`).", ""]
@@ -68,8 +81,10 @@ def write_report(rows: list[Row], out: str | Path, study: str, paper: str | None
         lines += ["## Error against run time", "", "![error against run time](error_vs_time.png)", "",
                   "Seconds of training to first reach each test PSNR (mean over scenes; - : some scene never does):", "",
                   reach_text]
-    lines += ["## Files", "", "- `tidy.csv`; per metric `METRIC.csv` and `METRIC.md`: " + ", ".join(TABLE_METRICS),
-              "- `table.tex` (after refinement) and `table_before_ttr.tex`: booktabs, `\\best` / `\\second` macros",
+    lines += ["## Files", "", "- `tidy.csv`; per metric `METRIC.csv`, `METRIC_std.csv` and `METRIC.md`: "
+              + ", ".join(TABLE_METRICS),
+              "- `table.tex` (after refinement) and `table_before_ttr.tex`: booktabs, `\\best` / `\\second` / "
+              "`\\tied` / `\\pmstd` macros",
               "- `error_vs_time.png` / `.pdf`, `time_to_psnr.csv` / `.md`", ""]
     write_text_atomic(out / "summary.md", "\n".join(lines))
     return out / "summary.md"

@@ -17,6 +17,7 @@ from typing import Any
 import torch
 
 import lhgs
+from lhgs import numerics
 
 # Distribution names whose versions change numbers in results. gsplat is looked up by its
 # metadata only: importing it would load its CUDA extension machinery.
@@ -40,6 +41,7 @@ def environment(device: str | torch.device | None = None) -> dict[str, Any]:
         "cpu_count": os.cpu_count(),
         "cpu_usable": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count(),
         "torch_threads": torch.get_num_threads(),
+        "numerics": numerics.describe(),
         "device": device_name(device),
         "cuda_version": torch.version.cuda,
     }

@@ -43,22 +43,31 @@ def execute(task: Task) -> Outcome:
     return Outcome(task.run_id, True, time.perf_counter() - start)
 
 
-def run_local(tasks: list[Task], jobs: int = 1) -> Iterator[Outcome]:
-    """One task after another in this process (``jobs`` = 1), or ``jobs`` worker processes."""
-    if jobs <= 1:
+def run_local(tasks: list[Task], jobs: int = 1, mode: str | None = None) -> Iterator[Outcome]:
+    """One task after another in this process (``jobs`` = 1), or ``jobs`` worker processes.
+    Tasks of another numerics ``mode`` than this process's run in workers started in that mode."""
+    from lhgs import numerics
+
+    mode = mode or numerics.active()
+    if jobs <= 1 and mode == numerics.active():
         for task in tasks:
             yield execute(task)
         return
     import multiprocessing
 
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
+    with numerics.for_children(mode), ProcessPoolExecutor(max_workers=jobs,
+                                                          mp_context=multiprocessing.get_context("spawn")) as pool:
         for future in as_completed([pool.submit(execute, t) for t in tasks]):
             yield future.result()
 
 
-def run_ray(tasks: list[Task], address: str | None = None, cpus_per_run: int = 1, max_retries: int = 2) -> Iterator[Outcome]:
+def run_ray(tasks: list[Task], address: str | None = None, cpus_per_run: int = 1, max_retries: int = 2,
+            mode: str | None = None) -> Iterator[Outcome]:
     """Each task as a Ray task needing ``cpus_per_run`` CPUs; ``address`` None starts a local Ray.
-    A task whose worker dies is retried up to ``max_retries`` times (its folder is redone)."""
+    A task whose worker dies is retried up to ``max_retries`` times (its folder is redone). Workers
+    compute in the numerics ``mode`` (default this process's)."""
+    from lhgs import numerics
+
     try:
         import ray
     except ImportError:
@@ -68,7 +77,8 @@ def run_ray(tasks: list[Task], address: str | None = None, cpus_per_run: int = 1
     started = not ray.is_initialized()
     if started:
         ray.init(address=address, include_dashboard=False, log_to_driver=False)
-    remote = ray.remote(num_cpus=cpus_per_run, max_retries=max_retries)(execute)
+    env = {numerics.ENV_MODE: mode or numerics.active()}
+    remote = ray.remote(num_cpus=cpus_per_run, max_retries=max_retries, runtime_env={"env_vars": env})(execute)
     pending = {remote.remote(t): t for t in tasks}
     try:
         while pending:

@@ -17,6 +17,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterator
 
+from lhgs import numerics
+from lhgs.errors import ConfigError
 from lhgs.run.atomic import write_json_atomic
 from lhgs.sweep.executor import Outcome, Task, run_local, run_ray
 from lhgs.sweep.facts import facts_of
@@ -70,20 +72,31 @@ def run_sweep(grid_path: str | Path, out: str | Path, executor: str = "local", j
     out = Path(out)
     store = Path(store) if store is not None else out
     grid, planned = load_plan(grid_path, store)
+    mode = numerics_mode(grid, planned)
     out.mkdir(parents=True, exist_ok=True)
     _write_index(out, grid, planned, store)
     report = SweepReport(planned)
     todo = [p for p in planned if p.action == "launch" and p.status != "done"]
     start = time.perf_counter()
-    tasks = [_task(grid, p, capture) for p, capture in _prepare(todo, store)]
+    # Inits are computed here only for runs in this process's mode; the others' workers compute theirs.
+    tasks = [_task(grid, p, capture) for p, capture in _prepare(todo, store, warm=mode == numerics.active())]
     report.setup_s = time.perf_counter() - start
-    outcomes = run_ray(tasks, address) if executor == "ray" else run_local(tasks, jobs)
+    outcomes = run_ray(tasks, address, mode=mode) if executor == "ray" else run_local(tasks, jobs, mode)
     for outcome in _shown(outcomes, tasks, progress):
         report.outcomes[outcome.run_id] = outcome
     return report
 
 
-def _prepare(todo: list[PlannedRun], store: Path) -> Iterator[tuple[PlannedRun, Path]]:
+def numerics_mode(grid: Grid, planned: list[PlannedRun]) -> str:
+    """The one numerics mode of a sweep's runs: a table never mixes the two modes' numbers."""
+    modes = sorted({p.config.numerics for p in planned})
+    if len(modes) > 1:
+        raise ConfigError(str(grid.path), "numerics", f"the rows mix modes {' and '.join(modes)}: a sweep's table "
+                                                      f"holds one mode's numbers (split the grid in two)")
+    return modes[0] if modes else "reproducible"
+
+
+def _prepare(todo: list[PlannedRun], store: Path, warm: bool = True) -> Iterator[tuple[PlannedRun, Path]]:
     """Each scene's capture (synthesized once) and the inits its runs use (cached), in scene order."""
     from lhgs.data.capture import Capture
     from lhgs.init.cache import load_or_run
@@ -97,7 +110,7 @@ def _prepare(todo: list[PlannedRun], store: Path) -> Iterator[tuple[PlannedRun, 
             captures[label] = materialize(p.spec.scene, store / "scenes")
         init = build_modules(p.config).init
         key = (label, repr(init))
-        if key not in warmed:
+        if warm and key not in warmed:
             load_or_run(Capture.load(captures[label]), init)
             warmed.add(key)
         yield p, captures[label]

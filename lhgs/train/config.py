@@ -16,7 +16,7 @@ import dataclasses
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 from lhgs.config import UNKNOWN_SOURCE, from_dict, require_positive, to_dict
 from lhgs.errors import ConfigError
@@ -72,6 +72,9 @@ class TrainConfig:
     # Training steps, one training view per step (3DGS). Milestones scale with it (lhgs.train.clock).
     steps: int = 30000
     seed: int = 0
+    # Numerics mode (lhgs.numerics): "reproducible" gives the same bits on every x86-64-v3 CPU at
+    # any core count; "native" builds for this CPU and dispatches by it, for speed on one machine.
+    numerics: Literal["reproducible", "native"] = "reproducible"
     # Scene scale (metres) for the position lr and the ADC size thresholds; None: gsplat's rule,
     # 1.1 x the largest distance of a training camera from their centroid (decisions.md).
     scene_scale: float | None = None

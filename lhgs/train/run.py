@@ -11,6 +11,7 @@ from typing import Any
 
 import torch
 
+from lhgs import numerics
 from lhgs.data.capture import Capture
 from lhgs.data.validate import validate_capture
 from lhgs.eval.image_metrics import psnr, ssim
@@ -37,6 +38,8 @@ def run(capture_dir: str | Path, cfg: TrainConfig, out: str | Path, overrides: l
     """Train and evaluate ``cfg`` on the capture; returns the results written to ``out/results.json``.
     ``extra_ids`` join (and may replace) the ids: a sweep's run id, row label, scene name and study."""
     validate_capture(capture_dir)  # a broken capture fails here, before the run folder exists
+    numerics.check(cfg.numerics)  # a process in the other mode fails here too
+    numerics.apply_threads()
     capture = Capture.load(capture_dir)
     reset_peak()
     rundir = RunDir.create(out)
@@ -46,6 +49,7 @@ def run(capture_dir: str | Path, cfg: TrainConfig, out: str | Path, overrides: l
     rundir.write_environment()
     ids = {
         "method": cfg.method, "profile": cfg.profile, "scene": capture.root.name, "seed": cfg.seed,
+        "numerics": cfg.numerics,
         "config_hash": config_id(config), "capture_fingerprint": capture_fingerprint(capture),
     }
     ids["run_id"] = config_id({"config": config, "capture": ids["capture_fingerprint"]})

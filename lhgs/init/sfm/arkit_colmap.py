@@ -82,6 +82,7 @@ class ArkitColmapInit:
         options.triangulation.merge_max_reproj_error = error_px
         options.triangulation.complete_max_reproj_error = error_px
         options.random_seed = 0  # repeatable runs
+        options.num_threads = 1  # and the same bundle adjustment sums at any core count
         out = matched.workdir / "sparse"
         out.mkdir()
         return pycolmap.triangulate_points(rec, matched.database, matched.image_dir, out,

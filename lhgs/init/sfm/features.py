@@ -88,12 +88,16 @@ def match_frames(capture: Capture, frames: list[int], cfg: FeatureConfig, workdi
     reader = pycolmap.ImageReaderOptions(camera_model=camera.model.name, camera_params=",".join(str(float(p)) for p in camera.params))
     extraction = pycolmap.FeatureExtractionOptions()
     extraction.sift.max_num_features = cfg.max_num_features
+    # One thread: threaded extraction and matching write the database in finishing order, so the
+    # matches (and the whole init) changed run to run under load.
+    extraction.num_threads = 1
     db_path = workdir / DATABASE
     pycolmap.extract_features(db_path, workdir / IMAGES, image_names=[image_name(f) for f in frames],
                               camera_mode=pycolmap.CameraMode.SINGLE, reader_options=reader,
                               extraction_options=extraction, device=pycolmap.Device.cpu)
     matching = pycolmap.FeatureMatchingOptions()
     matching.sift.max_ratio = cfg.max_ratio
+    matching.num_threads = 1
     verification = pycolmap.TwoViewGeometryOptions()
     verification.min_num_inliers = cfg.min_num_inliers
     verification.ransac.max_error = cfg.max_error_px * cfg.upscale

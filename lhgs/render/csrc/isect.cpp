@@ -2,6 +2,7 @@
 // inside each tile: the same order as one stable sort of the 64-bit keys
 // (camera | tile | depth bits) over the flattened Gaussians, without sorting all of them.
 #include "isect.h"
+#include "threads.h"
 
 #include <algorithm>
 #include <cmath>
@@ -51,7 +52,7 @@ std::vector<torch::Tensor> isect_tiles_cpu(const torch::Tensor& means2d, const t
 
   auto tiles_per_gauss = torch::empty({C, N}, radii.options());
   int32_t* counts = tiles_per_gauss.data_ptr<int32_t>();
-#pragma omp parallel for schedule(static)
+#pragma omp parallel for schedule(static) num_threads(kernel_threads())
   for (int64_t g = 0; g < C * N; ++g) {
     const bool alive = radius[2 * g] > 0 && radius[2 * g + 1] > 0;
     counts[g] = alive ? static_cast<int32_t>(
@@ -89,7 +90,7 @@ std::vector<torch::Tensor> isect_tiles_cpu(const torch::Tensor& means2d, const t
   // sort of (depth bits, id) pairs packed into one 64-bit integer.
   auto isect_ids = torch::empty({M}, means2d.options().dtype(torch::kInt64));
   int64_t* keys = isect_ids.data_ptr<int64_t>();
-#pragma omp parallel
+#pragma omp parallel num_threads(kernel_threads())
   {
     std::vector<uint64_t> pairs;
 #pragma omp for schedule(dynamic, 8)

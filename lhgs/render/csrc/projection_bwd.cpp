@@ -8,6 +8,7 @@
 // writes its own partial sums, reduced afterwards in chunk order, so the result does not
 // depend on the thread count or the schedule.
 #include "projection.h"
+#include "threads.h"
 
 #include <optional>
 #include <vector>
@@ -169,7 +170,7 @@ void backward_all(const proj::Inputs<T>& in, const int32_t* radii, const T* comp
                   const ParamGrads<T>& out) {
   const std::vector<Camera<T>> cameras = in.cameras();
   const int64_t n_chunks = (in.N + kChunk - 1) / kChunk;
-#pragma omp parallel for schedule(dynamic, 1)
+#pragma omp parallel for schedule(dynamic, 1) num_threads(kernel_threads())
   for (int64_t chunk = 0; chunk < n_chunks; ++chunk) {
     double* pose = out.pose ? out.pose + chunk * in.C * kPoseGrads : nullptr;
     for (int64_t n = chunk * kChunk; n < std::min(in.N, (chunk + 1) * kChunk); ++n)

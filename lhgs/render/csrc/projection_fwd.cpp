@@ -1,6 +1,7 @@
 // Projection forward: one parallel loop over Gaussians; each builds its world covariance
 // once and projects it into every camera.
 #include "projection.h"
+#include "threads.h"
 
 #include <optional>
 
@@ -31,7 +32,7 @@ void write_culled(const ForwardOutputs<T>& out, int64_t i, T opacity) {
 template <typename T>
 void project_all(const proj::Inputs<T>& in, const ForwardOutputs<T>& out) {
   const std::vector<proj::Camera<T>> cameras = in.cameras();
-#pragma omp parallel for schedule(static)
+#pragma omp parallel for schedule(static) num_threads(kernel_threads())
   for (int64_t n = 0; n < in.N; ++n) {
     const T* mean = in.means + 3 * n;
     std::optional<proj::WorldShape<T>> shape;  // built for the first camera that needs it

@@ -4,6 +4,7 @@
 // buffer, which a final pass reduces per Gaussian in a fixed order: the result does not
 // depend on the thread count or on the schedule.
 #include "raster_bwd.h"
+#include "threads.h"
 
 #include <omp.h>
 
@@ -138,7 +139,7 @@ void replay_tile(const RasterInputs& in, const BackwardInputs& bw, int64_t slot,
 // isect order whatever the thread count.
 void reduce_by_gaussian(const float* isect_grads, const int32_t* flatten_ids, int64_t M, int64_t K,
                         float* out, int64_t G) {
-#pragma omp parallel
+#pragma omp parallel num_threads(kernel_threads())
   {
     const int64_t n_threads = omp_get_num_threads(), t = omp_get_thread_num();
     const int64_t g_lo = G * t / n_threads, g_hi = G * (t + 1) / n_threads;
@@ -171,7 +172,7 @@ std::vector<torch::Tensor> rasterize_bwd(const torch::Tensor& means2d, const tor
   const int64_t D = in.n_channels, K = kColor0 + D + (absgrad ? 2 : 0);
   const int64_t G = means2d.numel() / 2;
   auto isect_grads = torch::zeros({in.n_isects, K}, means2d.options());
-#pragma omp parallel
+#pragma omp parallel num_threads(kernel_threads())
   {
     BackwardScratch scratch(in);
 #pragma omp for schedule(dynamic, 1)

@@ -1,6 +1,7 @@
 // Forward pass: front-to-back alpha compositing per 16x16 tile, Gaussian-outer and
 // pixel-inner, so that the inner loop runs over a row of pixels in SIMD lanes.
 #include "raster_fwd.h"
+#include "threads.h"
 
 namespace lhgs {
 namespace {
@@ -122,7 +123,7 @@ std::vector<torch::Tensor> rasterize_fwd(const torch::Tensor& means2d, const tor
   const ForwardOutputs out{colors_out.data_ptr<float>(), alphas_out.data_ptr<float>(),
                            T_out.data_ptr<float>(), last_out.data_ptr<int32_t>(),
                            count_evaluations ? evals.data_ptr<int64_t>() : nullptr};
-#pragma omp parallel
+#pragma omp parallel num_threads(kernel_threads())
   {
     ForwardScratch scratch(in);
     // Tiles differ a lot in depth complexity: dynamic scheduling balances the threads.
