@@ -4,7 +4,7 @@ PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 
-.PHONY: setup demo test bench
+.PHONY: setup demo lint test bench
 
 setup: $(VENV)/.installed
 
@@ -26,6 +26,11 @@ DEMO := runs/demo
 demo: setup
 	$(BIN)/lhgs sweep ablations/demo.toml --out $(DEMO)
 	$(BIN)/lhgs report $(DEMO) --out $(DEMO)/report
+
+# ruff, configured in pyproject.toml: pyflakes' checks (undefined and unused names), import
+# order, line length and a few bug patterns. It reports and never rewrites (no --fix here).
+lint: setup
+	$(BIN)/ruff check lhgs tests benchmarks
 
 test: setup
 	$(BIN)/python -m pytest -q

@@ -86,7 +86,9 @@ def test_init(benchmark, init: str, scene: str) -> None:
 
 
 def markdown_table(rows: list[dict]) -> str:
-    cols = ["init", "scene", "priors", "space", "points", "time_s", "accuracy_median_m", "completeness_5cm", "accuracy_gauge_median_m", "accuracy_gauge_p90_m", "completeness_gauge_2cm", "completeness_gauge_5cm", "gauge_scale", "metric_scale"]
+    cols = ["init", "scene", "priors", "space", "points", "time_s", "accuracy_median_m", "completeness_5cm",
+            "accuracy_gauge_median_m", "accuracy_gauge_p90_m", "completeness_gauge_2cm", "completeness_gauge_5cm",
+            "gauge_scale", "metric_scale"]
     fmt = lambda v: "-" if v is None else f"{v:.4g}" if isinstance(v, float) else str(v)  # noqa: E731
     lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
     lines += ["| " + " | ".join(fmt(r.get(c)) for c in cols) + " |" for r in rows]

@@ -19,7 +19,6 @@ from __future__ import annotations
 import dataclasses
 
 import pytest
-import torch
 
 from lhgs.data.capture import Capture
 from lhgs.init.cache import load_or_run

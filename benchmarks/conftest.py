@@ -9,7 +9,6 @@ from pathlib import Path
 import pytest
 
 import lhgs  # noqa: F401  (first: the numerics pins, before torch is imported)
-
 from render_report import RenderReport
 
 _REPORT = RenderReport()

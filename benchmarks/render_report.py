@@ -62,7 +62,8 @@ class RenderReport:
                 _fmt(self._ms(label, "full_fwd", "cpu")), _fmt(self._ms(label, "full_fwd_bwd", "cpu")),
                 _fmt(self._ms(label, "projection_fwd_bwd", "cpu"), 2),
                 f"{self.evaluations.get(label, 0):,}", _fmt(rate, 2),
-                _fmt(self._ratio(label, "raster_fwd_bwd", "twin")), _fmt(self._ratio(label, "projection_fwd_bwd", "twin")),
+                _fmt(self._ratio(label, "raster_fwd_bwd", "twin")),
+                _fmt(self._ratio(label, "projection_fwd_bwd", "twin")),
                 _fmt(self._ratio(label, "full_fwd_bwd", "peer")),
                 _fmt(None if frac is None else 100 * frac, 1),
             ]
@@ -72,7 +73,8 @@ class RenderReport:
         if self.peak_flops:
             lines.append(f"fp32 peak (2048^3 matmul, same run): {self.peak_flops / 1e9:.1f} GFLOP/s")
         if self.load_average:
-            lines.append("load average at the end of the run (1, 5, 15 min): " + ", ".join(f"{x:.2f}" for x in self.load_average))
+            lines.append("load average at the end of the run (1, 5, 15 min): "
+                         + ", ".join(f"{x:.2f}" for x in self.load_average))
         lines.append("")
         lines.extend(self.target_lines())
         return "\n".join(lines) + "\n"

@@ -10,12 +10,11 @@ import dataclasses
 import hashlib
 import json
 import math
+import tomllib
 import types
 import typing
 from pathlib import Path
 from typing import Any, TypeVar
-
-import tomllib
 
 from lhgs.errors import ConfigError
 

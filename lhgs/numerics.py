@@ -29,9 +29,10 @@ import os
 import platform
 import re
 import sys
+from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any
 
 from lhgs.errors import LhgsError
 
@@ -224,12 +225,21 @@ def _cpuinfo() -> list[str]:
     return path.read_text().splitlines() if path.exists() else []
 
 
+def _kernel_build() -> str | None:
+    """The build this process loads (or would load: a run records its environment before its
+    first render); None without a compiler."""
+    from lhgs.render import cpu_extension
+
+    try:
+        return cpu_extension.build_name()
+    except cpu_extension.CompilerNotFoundError:
+        return None
+
+
 def describe() -> dict[str, Any]:
     """What the numbers of this process depend on, for a run's environment.json."""
     import numba
     import torch
-
-    from lhgs.render import cpu_extension
 
     flags = cpu_flags()
     return {
@@ -237,7 +247,7 @@ def describe() -> dict[str, Any]:
         "isa": isa_level() if active() == "reproducible" else "native",
         "torch_capability": torch.backends.cpu.get_cpu_capability(),
         "numba_cpu": numba.config.CPU_NAME or "host",
-        "kernel_build": cpu_extension.build_name() if cpu_extension.is_loaded() else None,
+        "kernel_build": _kernel_build(),
         "torch_threads": torch.get_num_threads(),
         "kernel_threads": kernel_threads(),
         "cpu_model": cpu_model(),

@@ -9,7 +9,8 @@ table of that entry's fields. Entry modules are imported lazily by ``get`` throu
 from __future__ import annotations
 
 import importlib
-from typing import Any, Callable, TypeVar
+from collections.abc import Callable
+from typing import Any, TypeVar
 
 from lhgs.config import UNKNOWN_SOURCE, from_dict
 from lhgs.errors import ConfigError

@@ -4,9 +4,9 @@ looking outward. Priors are exact unless a test perturbs them."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
@@ -81,7 +81,8 @@ def trace_sphere(c2w_gl: np.ndarray, K: np.ndarray, h: int, w: int, radius_m: fl
 
 def _colors(traced: Traced) -> np.ndarray:
     """uint8 [H, W, 3]: a base colour per surface times a 25 cm checker, so images have texture."""
-    base = np.array([[200, 80, 60], [60, 180, 90], [70, 90, 200], [210, 200, 70], [160, 70, 170], [70, 190, 190]], float)
+    base = np.array([[200, 80, 60], [60, 180, 90], [70, 90, 200], [210, 200, 70], [160, 70, 170], [70, 190, 190]],
+                    float)
     checker = (np.floor(traced.points_world / 0.25).astype(np.int64).sum(-1) % 2) * 0.35 + 0.65
     return np.clip(base[traced.surface % 6] * checker[..., None], 0, 255).astype(np.uint8)
 

@@ -15,8 +15,8 @@ import lhgs  # noqa: F401  (first: the numerics pins)
 
 # A short smoke run with every regularizer, pose and tone: 20 steps, a refine every 2 (densify and
 # prune), no opacity reset (at 20 steps the paper's clock would reset every other step), 3 TTR steps.
-OVERRIDES = ["steps=20", "init.target_points=3000", "backend.name=cpu", "eval.ttr_steps=3", "strategy.refine_every=3000",
-             "strategy.reset_every=30000"]
+OVERRIDES = ["steps=20", "init.target_points=3000", "backend.name=cpu", "eval.ttr_steps=3",
+             "strategy.refine_every=3000", "strategy.reset_every=30000"]
 # Every result must be equal bit for bit between two runs but these: times, memory, the cache.
 NOT_COMPARED = ("train_s", "init_s", "eval_s", "ttr_s", "stage_s", "peak_mem_mb", "init_cache_hit")
 

@@ -32,7 +32,8 @@ class Scene:
     colors: Tensor  # [N, 3]
 
     def leaves(self) -> list[Tensor]:
-        return [t.detach().clone().requires_grad_(True) for t in (self.means, self.quats, self.scales, self.opacities, self.colors)]
+        return [t.detach().clone().requires_grad_(True)
+                for t in (self.means, self.quats, self.scales, self.opacities, self.colors)]
 
 
 def random_scene(N: int, depth_m: tuple[float, float] = (2.0, 5.0), spread_m: float = 1.5,

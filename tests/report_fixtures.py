@@ -34,7 +34,8 @@ def make_sweep(root: Path) -> Path:
                  "source_run_id": "r2", "action": "reuse", "reasons": ["tone affine: no exposure change"],
                  "folder": str(root / "runs" / "studio" / "r5")})
     rows.append({"row": 2, "label": "3dgs + tone", "scene": "bedroom", "seed": 0, "run_id": "r6",
-                 "source_run_id": "r6", "action": "launch", "reasons": [], "folder": str(root / "runs" / "bedroom" / "r6")})
+                 "source_run_id": "r6", "action": "launch", "reasons": [],
+                 "folder": str(root / "runs" / "bedroom" / "r6")})
     (root / "sweep.json").write_text(json.dumps({"study": "demo", "rows": rows, "paper": None}))
     return root
 

@@ -10,17 +10,16 @@ import pytest
 import torch
 
 from lhgs.model.gaussians import GaussianModel, OptimConfig
+from lhgs.registry import get
 from lhgs.regularizer.depth_patches import edge_aware_smoothness, margin_l2, normalized_patches, patches
 from lhgs.regularizer.dn_depth import HardDepth, SoftDepth
 from lhgs.regularizer.dn_shape import DNShape
-from lhgs.registry import get
 from lhgs.train.clock import Clock
 from lhgs.train.config import build_modules, load_train_config
 from lhgs.train.context import Cameras, Priors, StepContext
 from lhgs.train.render_views import render_views
 from lhgs.train.run import run
-from tests.train_scenes import cache_env, one_thread  # noqa: F401  (module-wide autouse fixtures)
-from tests.train_scenes import smoke_capture
+from tests.train_scenes import cache_env, one_thread, smoke_capture  # noqa: F401  (module-wide autouse fixtures)
 
 
 def test_patches_and_their_normalization_in_closed_form():

@@ -21,8 +21,7 @@ from lhgs.train.clock import Clock
 from lhgs.train.config import load_train_config
 from lhgs.train.context import Cameras, Render, StepContext
 from lhgs.train.run import run
-from tests.train_scenes import cache_env, one_thread  # noqa: F401  (module-wide autouse fixtures)
-from tests.train_scenes import smoke_capture
+from tests.train_scenes import cache_env, one_thread, smoke_capture  # noqa: F401  (module-wide autouse fixtures)
 
 GEO = load_train_config("geogaussian", "smoke", []).gaussians
 
@@ -62,7 +61,8 @@ def context(model: GaussianModel) -> StepContext:
     cams = Cameras(torch.eye(4)[None], torch.eye(3)[None], 8, 8)
     render = Render(torch.zeros(1, 8, 8, 3), torch.zeros(1, 8, 8, 3), torch.ones(1, 8, 8, 1), None, None, meta)
     state = {"planar": torch.ones(len(model), dtype=torch.bool), "last_refine": None}
-    return StepContext(0, Clock(100), model, torch.tensor([0]), cams, cams, torch.zeros(1, 8, 8, 3), render, state=state)
+    return StepContext(0, Clock(100), model, torch.tensor([0]), cams, cams, torch.zeros(1, 8, 8, 3), render,
+                       state=state)
 
 
 def test_coplanarity_is_the_variance_of_plane_offsets():

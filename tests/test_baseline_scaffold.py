@@ -15,16 +15,15 @@ from lhgs.init.gaussians import init_gaussians
 from lhgs.model.gaussians import OptimConfig
 from lhgs.model.ply import read_gaussian_ply, write_gaussian_ply
 from lhgs.model.scaffold import ScaffoldConfig, ScaffoldModel, voxel_anchors
-from lhgs.regularizer.base import Needs
 from lhgs.registry import get as registry_get
+from lhgs.regularizer.base import Needs
 from lhgs.strategy.anchor import AnchorStrategy
 from lhgs.train.clock import Clock
 from lhgs.train.config import build_modules, load_train_config
 from lhgs.train.context import Cameras, StepContext
 from lhgs.train.render_views import render_views
 from lhgs.train.run import run
-from tests.train_scenes import cache_env, one_thread  # noqa: F401  (module-wide autouse fixtures)
-from tests.train_scenes import smoke_capture
+from tests.train_scenes import cache_env, one_thread, smoke_capture  # noqa: F401  (module-wide autouse fixtures)
 
 
 def test_budget_edge_is_the_finest_within_the_anchor_budget():
@@ -150,7 +149,10 @@ def test_the_composition_check_names_the_slot():
 
 def test_scaffold_gs_trains_under_the_smoke_profile(tmp_path):
     capture = smoke_capture(tmp_path / "capture", frames=12, width=48, height=36)
-    cfg = load_train_config("scaffold_gs", "smoke", ["init.target_points=3000", "eval.ttr_steps=2"])
+    # A curve point every 10 steps: on this 12-frame 48x36 capture the test PSNR peaks by step 40
+    # and then falls as the decoders fit the training views, so the first point is taken early.
+    cfg = load_train_config("scaffold_gs", "smoke", ["init.target_points=3000", "eval.ttr_steps=2",
+                                                     "eval.curve_every=1500"])
     results = run(capture, cfg, tmp_path / "run", live=False)
     assert results["ids"]["method"] == "scaffold_gs"
     assert np.isfinite(results["psnr"]) and np.isfinite(results["psnr_ttr"]) and results["n_gaussians"] > 0

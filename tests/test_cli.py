@@ -11,7 +11,7 @@ def test_help_lists_every_subcommand_with_one_line():
     lines = out.splitlines()
     for name in COMMANDS:
         # argparse puts the help of a name longer than its column on the next line
-        i = next(i for i, l in enumerate(lines) if l.strip() == name or l.strip().startswith(name + " "))
+        i = next(i for i, line in enumerate(lines) if line.strip() == name or line.strip().startswith(name + " "))
         text = lines[i].strip()[len(name):].strip() or lines[i + 1].strip()
         assert len(text) > 10, lines[i]
 

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import pytest
-
 from lhgs.cli import main
 from lhgs.registry import SLOTS, entries
 

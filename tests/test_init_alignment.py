@@ -43,7 +43,8 @@ def test_planar_shift_straightens_an_oblique_wall():
     labels = np.zeros(len(rays), dtype=np.int64)
     fit = fit_planar_shift(depth + 0.3, labels, rays, np.tile(normal, (len(rays), 1)), ShiftConfig())
     assert fit.trusted(ShiftConfig().min_total_spread) and fit.shift == pytest.approx(-0.3, abs=1e-6)
-    flat = fit_planar_shift(np.full(len(rays), 2.0), labels, rays, np.tile([0.0, 0.0, -1.0], (len(rays), 1)), ShiftConfig())
+    flat = fit_planar_shift(np.full(len(rays), 2.0), labels, rays, np.tile([0.0, 0.0, -1.0], (len(rays), 1)),
+                            ShiftConfig())
     assert not flat.trusted(ShiftConfig().min_reference_spread)  # a wall seen straight on cannot fix a shift
 
 
@@ -54,7 +55,8 @@ def test_a_nearly_frontal_wall_fixes_the_first_frames_shift_only():
     K = np.array([[40.0, 0.0, 40.0], [0.0, 40.0, 30.0], [0.0, 0.0, 1.0]])
     rays = backproject_zdepth(np.ones((60, 80)), K).reshape(-1, 3)
     normal = np.array([np.sin(np.radians(8.0)), 0.0, -np.cos(np.radians(8.0))])  # turned 8 degrees
-    fit = fit_planar_shift(-2.0 / (rays @ normal) + 0.3, np.zeros(len(rays), np.int64), rays, np.tile(normal, (len(rays), 1)), ShiftConfig())
+    fit = fit_planar_shift(-2.0 / (rays @ normal) + 0.3, np.zeros(len(rays), np.int64), rays,
+                           np.tile(normal, (len(rays), 1)), ShiftConfig())
     assert fit.shift == pytest.approx(-0.3, abs=1e-6)  # exact without noise, but a smooth prior wave would dominate it
     assert fit.spread == pytest.approx(0.08, abs=0.005)
     assert fit.trusted(ShiftConfig().min_reference_spread) and not fit.trusted(ShiftConfig().min_total_spread)
@@ -76,4 +78,5 @@ def test_planar_shift_that_leaves_negative_depths_is_not_trusted():
         corrupted[rng.random(len(prior)) < share] = 0.1  # positive prior, but below -shift: depth < 0
         fit = fit_planar_shift(corrupted, labels, rays, normals, ShiftConfig())
         assert fit.shift == pytest.approx(-0.3, abs=0.02)  # Huber keeps the shift of the wall ...
-        assert fit.trusted(ShiftConfig().min_total_spread) is trusted  # ... but more than 1 % of its pixels would lie behind the camera
+        # ... but more than 1 % of its pixels would lie behind the camera
+        assert fit.trusted(ShiftConfig().min_total_spread) is trusted

@@ -59,7 +59,8 @@ def test_points_follow_a_rigid_change_of_the_device_world(tmp_path, room, result
     shift = np.array([1.0, -2.0, 0.5])
     meta = json.loads((room.root / "transforms.json").read_text())
     for frame in meta["frames"]:
-        frame["transform_matrix"] = (np.array(frame["transform_matrix"]) + np.pad(shift[:, None], ((0, 1), (3, 0)))).tolist()
+        frame["transform_matrix"] = (np.array(frame["transform_matrix"])
+                                     + np.pad(shift[:, None], ((0, 1), (3, 0)))).tolist()
     moved_root = tmp_path / "moved"
     moved_root.mkdir()
     for sub in ("images", "depth"):

@@ -7,12 +7,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from lhgs.geometry.convention import backproject_zdepth
 from lhgs.init.scaffold.assembly import PlaneScaffold
 from lhgs.init.scaffold.inverse_shift import fit_inverse_shift, inverse_to_depth
 from lhgs.init.scaffold.planar_shift import ShiftConfig
 from lhgs.init.scaffold.prior_normals import facing_unit_normals
 from lhgs.init.scaffold.segmentation import SegmentationConfig
-from lhgs.geometry.convention import backproject_zdepth
 from tests.analytic_room import EXACT_PRIOR_SHIFTS, box_distance, write_room
 
 N_FRAMES = 24

@@ -6,9 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from lhgs.init.scaffold.assembly import PlaneScaffold
 from lhgs.init.scaffold.global_alignment import FrameView, GlobalAlignmentConfig
 from lhgs.init.scaffold.metric_scale import MetricScaleConfig, _golden_section, estimate_metric_scale
-from lhgs.init.scaffold.assembly import PlaneScaffold
 from tests.analytic_room import box_distance, write_room
 
 PRIOR_FACTOR = 2.5  # every prior is the exact depth times this: the metric scale is 1 / 2.5
@@ -45,11 +45,14 @@ def test_switched_off_keeps_frame_zero_scale(scaled):
 def test_search_on_another_grid_finds_the_same_scale(scaled):
     capture, _ = scaled
     # Zero shift: the priors are exact up to the factor, so every frame's planar shift is 0.
-    views = [FrameView(capture.prior_depth(i).astype(np.float64), f.intrinsics.K(), f.viewmat, 0.0) for i, f in enumerate(capture.frames)]
-    found = estimate_metric_scale(views, GlobalAlignmentConfig(), MetricScaleConfig(min_scale=0.1, max_scale=1.0, grid_points=5))
+    views = [FrameView(capture.prior_depth(i).astype(np.float64), f.intrinsics.K(), f.viewmat, 0.0)
+             for i, f in enumerate(capture.frames)]
+    found = estimate_metric_scale(views, GlobalAlignmentConfig(),
+                                  MetricScaleConfig(min_scale=0.1, max_scale=1.0, grid_points=5))
     assert found.scale == pytest.approx(1.0 / PRIOR_FACTOR, rel=0.02) and found.pairs > 20
     # At the truth the exact priors agree to the sampling error; at 1.5 times off they do not.
-    off = estimate_metric_scale(views, GlobalAlignmentConfig(), MetricScaleConfig(min_scale=0.6, max_scale=1.0, grid_points=3, refine_steps=0))
+    off = estimate_metric_scale(views, GlobalAlignmentConfig(),
+                                MetricScaleConfig(min_scale=0.6, max_scale=1.0, grid_points=3, refine_steps=0))
     assert found.inconsistency < 0.2 * off.inconsistency
 
 

@@ -87,7 +87,8 @@ def test_ratios_are_the_log_ratios_of_the_consistent_samples_in_place(views, gat
     np.testing.assert_array_equal(np.isfinite(ratios.log_ratio), ok)
     fi, fj = samples.frame_i[ok], samples.frame_j[ok]
     carried = samples.q[ok] * (scale[fi] * samples.prior_i[ok] + shift[fi]) + samples.trans[samples.pair[ok], 2]
-    np.testing.assert_allclose(ratios.log_ratio[ok], np.log(carried / (scale[fj] * d_j[ok] + shift[fj])), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(ratios.log_ratio[ok], np.log(carried / (scale[fj] * d_j[ok] + shift[fj])), rtol=0,
+                               atol=1e-12)
 
 
 def test_exact_priors_give_zero_log_ratios(views):

@@ -64,7 +64,8 @@ def test_crease_gate_keeps_only_samples_off_edges_and_corners(tmp_path):
     from tests.analytic_room import write_room
 
     capture = write_room(tmp_path)  # exact priors and poses: every residual is interpolation error
-    views = [FrameView(capture.prior_depth(i).astype(np.float64), f.intrinsics.K(), f.viewmat, 0.0) for i, f in enumerate(capture.frames)]
+    views = [FrameView(capture.prior_depth(i).astype(np.float64), f.intrinsics.K(), f.viewmat, 0.0)
+             for i, f in enumerate(capture.frames)]
     samples = PairSamples(views, candidate_pairs(views, 0.8), 4)
     ones, zeros = np.ones(len(views)), np.zeros(len(views))  # the priors as they are
     every = samples.rows(ones, zeros, 0.05, 0.05, samples.trans, np.inf)  # no crease test

@@ -17,12 +17,14 @@ def test_points_on_a_plane_give_it_back_facing_the_camera():
     np.testing.assert_allclose(plane.normal, normal, atol=1e-12)
     assert abs(plane.offset - normal @ [0.0, 0.0, 2.5]) < 1e-12 and plane.rms_m < 1e-12
     weighted = fit_plane(points, np.full(500, 1.0))  # unit weights: the same plane, bit for bit
-    assert np.array_equal(weighted.normal, plane.normal) and weighted.offset == plane.offset and weighted.rms_m == plane.rms_m
+    assert (np.array_equal(weighted.normal, plane.normal) and weighted.offset == plane.offset
+            and weighted.rms_m == plane.rms_m)
 
 
 def test_noisy_weighted_fit_is_the_total_least_squares_plane():
     rng = np.random.default_rng(3)
-    points = np.c_[rng.uniform(-1, 1, (400, 2)), 3.0 + 0.01 * rng.normal(size=400)] + [0.0, 0.0, 0.2] * rng.uniform(-1, 1, (400, 1))
+    points = (np.c_[rng.uniform(-1, 1, (400, 2)), 3.0 + 0.01 * rng.normal(size=400)]
+              + [0.0, 0.0, 0.2] * rng.uniform(-1, 1, (400, 1)))
     weights = rng.uniform(0.1, 2.0, 400)
     plane = fit_plane(points, weights)
     centroid = (weights[:, None] * points).sum(0) / weights.sum()

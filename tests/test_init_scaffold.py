@@ -10,8 +10,8 @@ import pytest
 
 from lhgs.errors import CaptureError
 from lhgs.geometry.convention import invert_rigid
-from lhgs.init.scaffold.lifting import PlaneConfig
 from lhgs.init.scaffold.assembly import PlaneScaffold
+from lhgs.init.scaffold.lifting import PlaneConfig
 from lhgs.init.scaffold.segmentation import SegmentationConfig
 from lhgs.registry import entries
 from tests.analytic_room import BOX_PLANES, EXACT_PRIOR_SHIFTS, box_distance, box_plane_ids, write_room
@@ -145,7 +145,9 @@ def test_first_frame_without_positive_prior_is_an_error(tmp_path):
 
 
 def test_nan_prior_names_the_file(tmp_path):
-    capture = write_room(tmp_path, n_frames=4, prior_depth=lambda i, z: np.where(np.arange(z.size).reshape(z.shape) == 7, np.nan, z) if i == 2 else z)
+    capture = write_room(tmp_path, n_frames=4,
+                         prior_depth=lambda i, z: (np.where(np.arange(z.size).reshape(z.shape) == 7, np.nan, z)
+                                                   if i == 2 else z))
     with pytest.raises(CaptureError, match=r"priors/depth/0002\.npy"):
         PlaneScaffold().run(capture)
 

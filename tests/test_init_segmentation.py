@@ -59,7 +59,8 @@ def _numpy_features(points, normals, cfg):
     """The numpy arithmetic ``plane_features`` computed before it was compiled (valid pixels only)."""
     offset = -(normals * points).sum(1)
     median_depth = max(float(np.median(points[:, 2])), 1e-12)
-    return np.concatenate([normals / cfg.normal_bandwidth, (offset / (median_depth * cfg.offset_bandwidth))[:, None]], axis=1).astype(np.float32)
+    return np.concatenate([normals / cfg.normal_bandwidth, (offset / (median_depth * cfg.offset_bandwidth))[:, None]],
+                          axis=1).astype(np.float32)
 
 
 def test_plane_features_match_the_array_arithmetic_bit_for_bit():
@@ -69,7 +70,8 @@ def test_plane_features_match_the_array_arithmetic_bit_for_bit():
     normals /= np.linalg.norm(normals, axis=1, keepdims=True)
     valid = rng.random(5000) > 0.3
     cfg = SegmentationConfig(normal_bandwidth=0.37, offset_bandwidth=0.13)
-    np.testing.assert_array_equal(plane_features(points, normals, valid, cfg), _numpy_features(points[valid], normals[valid], cfg))
+    np.testing.assert_array_equal(plane_features(points, normals, valid, cfg),
+                                  _numpy_features(points[valid], normals[valid], cfg))
 
 
 def test_compiled_distances_match_the_array_arithmetic_bit_for_bit():
@@ -90,7 +92,8 @@ def test_assignment_matches_numpy_argmin_with_ties_and_nan():
     features = rng.normal(size=(4000, 4)).astype(np.float32)
     modes = np.concatenate([features[:3], features[:1]])  # a repeated mode: ties go to the first
     features[::17, 2] = np.nan
-    d2 = np.maximum((features * features).sum(1)[:, None] + (modes * modes).sum(1)[None, :] - 2.0 * features @ modes.T, 0.0)
+    d2 = np.maximum((features * features).sum(1)[:, None] + (modes * modes).sum(1)[None, :] - 2.0 * features @ modes.T,
+                    0.0)
     expected = d2.argmin(1)
     expected[d2[np.arange(len(features)), expected] > 1.5**2] = -1
     labels = assign_to_modes(features, modes, 1.5)

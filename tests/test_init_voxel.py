@@ -53,4 +53,5 @@ def test_compiled_voxels_match_the_array_arithmetic_bit_for_bit():
         points[::5] = points[1::5]  # coincident points: equal distances, the tie rule decides
         for voxel_m in (0.01, 0.1, 0.77):
             np.testing.assert_array_equal(voxel_keys(points, voxel_m), _numpy_keys(points, voxel_m))
-            np.testing.assert_array_equal(voxel_representatives(points, voxel_m), _numpy_representatives(points, voxel_m))
+            np.testing.assert_array_equal(voxel_representatives(points, voxel_m),
+                                          _numpy_representatives(points, voxel_m))

@@ -15,7 +15,8 @@ def _inputs(capture, scaffold: PlaneScaffold):
     """The scaffold's prepared frames, global alignment and plane samples."""
     frames = [scaffold._prepare(capture, i, True, _ScaffoldStats()) for i in capture.train_indices]
     solved = scaffold._align([f.view for f in frames], _ScaffoldStats())
-    segments = [s for k, f in enumerate(frames) for s in scaffold._plane_samples(k, f, solved.scale[k], solved.shift[k])]
+    segments = [s for k, f in enumerate(frames)
+                for s in scaffold._plane_samples(k, f, solved.scale[k], solved.shift[k])]
     return frames, solved, segments
 
 
@@ -34,7 +35,8 @@ def test_exact_inputs_stay_exact(tmp_path):
     capture = write_room(tmp_path)
     scaffold = PlaneScaffold(metric_scale=False)
     frames, solved, segments = _inputs(capture, scaffold)
-    warped = refine_with_warps([f.view for f in frames], solved, scaffold.global_alignment, WarpAlignmentConfig(), None, segments)
+    warped = refine_with_warps([f.view for f in frames], solved, scaffold.global_alignment, WarpAlignmentConfig(), None,
+                               segments)
     # The start is exact to its sampling (scales 1 +- 5e-6): the refinement stays there, its
     # depths within 0.01 % (0.2 mm at 2 m) and its centres within 0.1 mm.
     logs = _log_errors(capture, frames, lambda k, f: warped.depth(k, f.prior, f.rays[:, :2]))
@@ -50,7 +52,8 @@ def test_per_frame_warps_are_removed(tmp_path, fix_reference):
     capture = write_room(tmp_path, prior_depth=warped_prior(0.02))
     scaffold = PlaneScaffold(metric_scale=False)
     frames, solved, segments = _inputs(capture, scaffold)
-    warped = refine_with_warps([f.view for f in frames], solved, scaffold.global_alignment, WarpAlignmentConfig(), None, segments, fix_reference)
+    warped = refine_with_warps([f.view for f in frames], solved, scaffold.global_alignment, WarpAlignmentConfig(), None,
+                               segments, fix_reference)
     before = _log_errors(capture, frames, lambda k, f: solved.scale[k] * f.prior + solved.shift[k])
     after = _log_errors(capture, frames, lambda k, f: warped.depth(k, f.prior, f.rays[:, :2]))
     spread = lambda logs: np.mean([np.median(np.abs(v - np.median(v))) for v in logs])  # noqa: E731
@@ -73,8 +76,9 @@ def test_drifting_centres_are_partly_recovered(tmp_path):
     views = [f.view for f in frames]
     errors = {}
     for correct in (True, False):
-        warped = refine_with_warps(views, solved, scaffold.global_alignment, WarpAlignmentConfig(correct_centres=correct), None, segments)
-        logs = _log_errors(capture, frames, lambda k, f: warped.depth(k, f.prior, f.rays[:, :2]))
+        warped = refine_with_warps(views, solved, scaffold.global_alignment,
+                                   WarpAlignmentConfig(correct_centres=correct), None, segments)
+        logs = _log_errors(capture, frames, lambda k, f: warped.depth(k, f.prior, f.rays[:, :2]))  # noqa: B023
         errors[correct] = np.median([np.median(np.abs(v)) for v in logs])
         if correct:
             needed = -(offsets - offsets[0])  # device = true + offset; frame 0 is the reference
@@ -88,8 +92,8 @@ def test_drifting_centres_are_partly_recovered(tmp_path):
 
 
 def test_frames_with_their_own_intrinsics_use_their_own_grids():
-    from lhgs.init.scaffold.warp.pairs import bilinear_per_frame
     from lhgs.init.scaffold.warp.field import WarpGrid
+    from lhgs.init.scaffold.warp.pairs import bilinear_per_frame
 
     wide = WarpGrid.of_image(np.array([[50.0, 0, 40], [0, 50.0, 30], [0, 0, 1]]), 60, 80, 4, 3)
     narrow = WarpGrid.of_image(np.array([[100.0, 0, 40], [0, 100.0, 30], [0, 0, 1]]), 60, 80, 4, 3)
@@ -109,7 +113,8 @@ def test_frames_without_pairs_are_left_as_they_are(tmp_path, yaws):
     capture = write_room(tmp_path, n_frames=len(yaws), yaws_rad=np.array(yaws))
     scaffold = PlaneScaffold()
     frames, solved, segments = _inputs(capture, scaffold)
-    warped = refine_with_warps([f.view for f in frames], solved, scaffold.global_alignment, WarpAlignmentConfig(), None, segments)
+    warped = refine_with_warps([f.view for f in frames], solved, scaffold.global_alignment, WarpAlignmentConfig(), None,
+                               segments)
     assert np.abs(warped.nodes).max() < 1e-6 and np.abs(warped.centre_correction_m).max() < 1e-6
     assert warped.scale[0] == solved.scale[0]
     assert len(scaffold.run(capture).points) > 0
@@ -125,11 +130,13 @@ def test_a_planar_shift_its_pairs_contradict_is_released(tmp_path):
     median = np.median(frames[7].prior[frames[7].positive])
     frames[7].view.planar_shift = 0.3 * median  # the exact prior's shift is 0
     solved = scaffold._align([f.view for f in frames], _ScaffoldStats())
-    segments = [s for k, f in enumerate(frames) for s in scaffold._plane_samples(k, f, solved.scale[k], solved.shift[k])]
+    segments = [s for k, f in enumerate(frames)
+                for s in scaffold._plane_samples(k, f, solved.scale[k], solved.shift[k])]
     worst = {}
     for tolerance in (0.08, np.inf):
-        warped = refine_with_warps([f.view for f in frames], solved, scaffold.global_alignment, WarpAlignmentConfig(shift_release_rel=tolerance), None, segments)
-        logs = _log_errors(capture, frames, lambda k, f: warped.depth(k, f.prior, f.rays[:, :2]))
+        warped = refine_with_warps([f.view for f in frames], solved, scaffold.global_alignment,
+                                   WarpAlignmentConfig(shift_release_rel=tolerance), None, segments)
+        logs = _log_errors(capture, frames, lambda k, f: warped.depth(k, f.prior, f.rays[:, :2]))  # noqa: B023
         worst[tolerance] = np.abs(logs[7]).max()
         if np.isfinite(tolerance):
             assert abs(warped.shift[7]) < 0.04 * median

@@ -56,8 +56,12 @@ def _reference(t: PairTerm, x: np.ndarray):
     d_centre = t.axis / total[:, None] - t.prior_jac / prior_j[:, None]
     bi, bj = t.fi * SIZE, t.fj * SIZE
     centre = np.arange(CENTRE.start, CENTRE.stop)
-    cols = np.concatenate([(bi + LOG_SCALE)[:, None], (bi + SHIFT)[:, None], bi[:, None] + centre, bi[:, None] + HEAD + t.index_i, (bj + LOG_SCALE)[:, None], (bj + SHIFT)[:, None], bj[:, None] + centre, bj[:, None] + HEAD + t.index_j], 1)
-    vals = np.concatenate([share[:, None], (share / (t.d_i + x[t.fi, SHIFT]))[:, None], d_centre, share[:, None] * t.bil_i, -np.ones((N, 1)), (-1.0 / prior_j)[:, None], -d_centre, -t.bil_j], 1)
+    cols = np.concatenate([(bi + LOG_SCALE)[:, None], (bi + SHIFT)[:, None], bi[:, None] + centre,
+                           bi[:, None] + HEAD + t.index_i, (bj + LOG_SCALE)[:, None], (bj + SHIFT)[:, None],
+                           bj[:, None] + centre, bj[:, None] + HEAD + t.index_j], 1)
+    vals = np.concatenate([share[:, None], (share / (t.d_i + x[t.fi, SHIFT]))[:, None], d_centre,
+                           share[:, None] * t.bil_i, -np.ones((N, 1)), (-1.0 / prior_j)[:, None], -d_centre, -t.bil_j],
+                          1)
     return r, cols, vals
 
 

@@ -54,7 +54,8 @@ def test_gradient_matches_finite_differences():
     assert np.all(np.linalg.eigvalsh(hessian[1:, 1:]) > -1e-9)
 
 
-def _numpy_terms(segments: list[PlaneSamples], grids: list[WarpGrid], x: np.ndarray, sigma: float, shift_col: int, node_col: int) -> tuple[float, np.ndarray, np.ndarray]:
+def _numpy_terms(segments: list[PlaneSamples], grids: list[WarpGrid], x: np.ndarray, sigma: float, shift_col: int,
+                 node_col: int) -> tuple[float, np.ndarray, np.ndarray]:
     """The reference: cost, Gauss-Newton hessian and gradient segment by segment, with dense
     bilinear matrices and the projection off span(x, y, 1) as matrix products."""
     size = x.shape[1]
@@ -85,7 +86,8 @@ def test_compiled_pass_agrees_with_the_numpy_formulation():
     segments = []
     for _ in range(12):
         n = int(rng.integers(10, 300))
-        segments.append(PlaneSamples(int(rng.integers(0, 2)), rng.uniform(1.0, 4.0, n), rng.uniform([-0.8, -0.6], [0.8, 0.6], (n, 2))))
+        segments.append(PlaneSamples(int(rng.integers(0, 2)), rng.uniform(1.0, 4.0, n),
+                                     rng.uniform([-0.8, -0.6], [0.8, 0.6], (n, 2))))
     x = rng.normal(0.0, 0.02, (2, SIZE))  # warps of a few per cent: residuals on both sides of the threshold
     x[:, 1] = rng.uniform(-0.2, 0.2, 2)
     term = Planarity(segments, grids, sigma=0.005, samples_per_segment=30.0, shift_col=1, node_col=2)

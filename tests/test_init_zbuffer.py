@@ -52,7 +52,8 @@ def test_projection_matches_the_array_arithmetic_bit_for_bit():
 
 def test_empty_cloud_projects_to_an_empty_depth_map():
     proj = project_points(np.zeros((0, 3)), np.zeros((0, 3)), np.eye(4), K, H, W, 0.05)
-    assert np.isinf(proj.depth).all() and proj.pixel.size == 0 and proj.cam.shape == (0, 3) and proj.normals.shape == (0, 3)
+    assert (np.isinf(proj.depth).all() and proj.pixel.size == 0 and proj.cam.shape == (0, 3)
+            and proj.normals.shape == (0, 3))
 
 
 def _reference_pairs(proj, prior, positive, prior_normals, min_cos, min_normal_cos):
@@ -96,4 +97,5 @@ def test_prior_pairs_match_the_array_arithmetic_bit_for_bit():
     for got, want in zip(found, expected):
         np.testing.assert_array_equal(got, want)
     unchecked = pair_with_prior(proj, K, prior, positive, None, 0.05, 0.3)
-    assert np.array_equal(unchecked[2], _reference_pairs(proj, prior, positive, prior_normals, 0.05, -2.0)[2], equal_nan=True)
+    assert np.array_equal(unchecked[2], _reference_pairs(proj, prior, positive, prior_normals, 0.05, -2.0)[2],
+                          equal_nan=True)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import torch
 
-from lhgs.model.scaffold import ScaffoldConfig, ScaffoldModel, voxel_anchors, volume_regularizer
+from lhgs.model.scaffold import ScaffoldConfig, ScaffoldModel, volume_regularizer, voxel_anchors
 
 
 def test_voxel_anchors_are_the_centres_of_occupied_voxels():

@@ -75,7 +75,8 @@ def test_the_loaded_extension_is_the_fixed_level_build():
     assert "-march=x86-64-v3" in cpu_extension.compile_flags() and "-march=native" not in cpu_extension.compile_flags()
     objdump = shutil.which("objdump")
     if objdump:  # no instruction of the binary touches a 512-bit register
-        asm = subprocess.run([objdump, "-d", "--no-show-raw-insn", module.__file__], capture_output=True, text=True).stdout
+        asm = subprocess.run([objdump, "-d", "--no-show-raw-insn", module.__file__], capture_output=True,
+                             text=True).stdout
         assert "ymm" in asm and "zmm" not in asm
 
 
@@ -135,8 +136,8 @@ def test_a_sweep_refuses_to_mix_modes(tmp_path):
     from lhgs.cli import main
 
     grid = tmp_path / "mixed.toml"
-    grid.write_text('name = "mixed"\nprofile = "smoke"\n[grid]\nmethod = ["3dgs"]\nnumerics = ["reproducible", "native"]\n'
-                    '[[scene]]\nroom = "playroom"\n')
+    grid.write_text('name = "mixed"\nprofile = "smoke"\n[grid]\nmethod = ["3dgs"]\n'
+                    'numerics = ["reproducible", "native"]\n[[scene]]\nroom = "playroom"\n')
     assert main(["sweep", str(grid), "--out", str(tmp_path / "out")]) == 2
     assert not (tmp_path / "out").exists()
 

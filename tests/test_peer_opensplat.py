@@ -112,8 +112,8 @@ def test_score_renders_checkpoints_through_the_shared_scoring_path(tmp_path: Pat
     from lhgs.model.gaussians import GaussianModel, OptimConfig
     from lhgs.model.ply import write_gaussian_ply
     from lhgs.pose.off import NoPose
-    from lhgs.regularizer.base import Needs
     from lhgs.registry import get
+    from lhgs.regularizer.base import Needs
     from lhgs.tone.off import NoTone
     from lhgs.train.scene_data import load_scene
 

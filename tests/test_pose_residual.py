@@ -127,4 +127,5 @@ def test_first_frame_is_held_after_a_step():
     assert torch.equal(deltas[0], torch.eye(4))
     assert not torch.allclose(deltas[1], torch.eye(4))
     rows = residual.rows()
-    assert torch.equal(rows["quats"][0], torch.tensor([1.0, 0.0, 0.0, 0.0])) and torch.equal(rows["trans"][0], torch.zeros(3))
+    assert (torch.equal(rows["quats"][0], torch.tensor([1.0, 0.0, 0.0, 0.0]))
+            and torch.equal(rows["trans"][0], torch.zeros(3)))

@@ -7,8 +7,8 @@ import pytest
 import torch
 
 from lhgs.errors import ConfigError
-from lhgs.registry import build_config
 from lhgs.eval.ssim import SSIM_C1, ssim_map
+from lhgs.registry import build_config
 from lhgs.regularizer.photometric import SSIM_EPS, Photometric
 from lhgs.train.context import Render, StepContext
 

@@ -54,7 +54,8 @@ def test_fronto_parallel_opaque_layer_renders_its_exact_depth():
 
 def _equirect(g, width=64, view=None, **kw):
     view = viewmat()[None] if view is None else view
-    return rasterize(*g, view, pinhole_Ks(1, 1, 1, 1.0), width, width // 2, camera_model="equirect", backend="torch", **kw)
+    return rasterize(*g, view, pinhole_Ks(1, 1, 1, 1.0), width, width // 2, camera_model="equirect", backend="torch",
+                     **kw)
 
 
 def test_equirect_gaussian_lands_where_longitude_and_latitude_say():

@@ -19,7 +19,8 @@ def render_with_grads(scene: RasterScene, raster_fn, absgrad: bool = False, seed
     leaves = scene.leaves()
     colors, alphas = scene.call(raster_fn, leaves, absgrad)
     g = torch.Generator().manual_seed(seed)
-    loss = (colors * torch.randn(colors.shape, generator=g)).sum() + (alphas * torch.randn(alphas.shape, generator=g)).sum()
+    loss = ((colors * torch.randn(colors.shape, generator=g)).sum()
+            + (alphas * torch.randn(alphas.shape, generator=g)).sum())
     loss.backward()
     # A leaf the graph never reached (no Gaussians) has gradient zero.
     grads = [torch.zeros_like(leaf) if leaf.grad is None else leaf.grad for leaf in leaves]
@@ -39,7 +40,7 @@ def assert_matches_twin(scene: RasterScene, absgrad: bool = False) -> None:
     twin = render_with_grads(scene, rasterize_to_pixels_torch, absgrad)
     for name, a, b in (("colors", ours[0], twin[0]), ("alphas", ours[1], twin[1])):
         assert torch.isfinite(a).all(), name
-        torch.testing.assert_close(a, b, rtol=0, atol=1e-5, msg=lambda m: f"{name}: {m}")
+        torch.testing.assert_close(a, b, rtol=0, atol=1e-5, msg=lambda m: f"{name}: {m}")  # noqa: B023
     for name, a, b in zip(("means2d", "conics", "colors", "opacities", "backgrounds"), ours[2], twin[2]):
         assert_relative(a, b, what=f"d/d{name}")
     if absgrad:
@@ -72,7 +73,8 @@ def composite_pixel(scene: RasterScene, leaves, camera: int, px: float, py: floa
     means2d, conics, colors, opacities = leaves[:4]
     D = colors.shape[-1]
     tile_width = scene.isect_offsets.shape[2]
-    slot = (camera * scene.isect_offsets.shape[1] + int(py) // scene.tile_size) * tile_width + int(px) // scene.tile_size
+    slot = ((camera * scene.isect_offsets.shape[1] + int(py) // scene.tile_size) * tile_width
+            + int(px) // scene.tile_size)
     offsets = scene.isect_offsets.reshape(-1).tolist() + [scene.flatten_ids.numel()]
     N = means2d.shape[1]
     T = torch.ones((), dtype=torch.float64)

@@ -72,7 +72,8 @@ def test_cpu_backend_matches_torch_backend(camera_model, sh_degree, render_mode,
     twin, twin_grads, twin_abs = render("torch", camera_model, sh_degree, render_mode, C)
     assert float(twin["alphas"].max()) > 0.5  # the views see the splats
     for name in ours:
-        torch.testing.assert_close(ours[name], twin[name], rtol=0, atol=1e-5, msg=lambda m: f"{name}: {m}")
+        torch.testing.assert_close(ours[name], twin[name], rtol=0, atol=1e-5,
+                                   msg=lambda m: f"{name}: {m}")  # noqa: B023
     for name in ours_grads:
         assert_relative(ours_grads[name], twin_grads[name], what=f"d/d{name}")
     assert_relative(ours_abs, twin_abs, what="absgrad")

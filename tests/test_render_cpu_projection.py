@@ -41,7 +41,8 @@ def project_with_grads(project, scene: Scene, viewmats, Ks, antialiased, seed=3)
     only consumer) does: a culled entry's compensated opacity has no geometric gradient
     in the compiled projection (see the decisions doc).
     """
-    leaves = [t.detach().clone().requires_grad_(True) for t in (scene.means, scene.quats, scene.scales, scene.opacities)]
+    leaves = [t.detach().clone().requires_grad_(True)
+              for t in (scene.means, scene.quats, scene.scales, scene.opacities)]
     view = viewmats.clone().requires_grad_(True)
     proj = project(*leaves, view, Ks, antialiased)
     g = torch.Generator().manual_seed(seed)
@@ -73,7 +74,8 @@ def assert_matches_twin(scene: Scene, viewmats, Ks, antialiased, min_kept=1, flo
     for name in OUTPUTS:
         a, b = getattr(ours, name).detach(), getattr(twin, name).detach()
         assert torch.isfinite(a).all(), name
-        torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-5 * float(b.abs().max()), msg=lambda m, name=name: f"{name}: {m}")
+        torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-5 * float(b.abs().max()),
+                                   msg=lambda m, name=name: f"{name}: {m}")
     for name, a, b, floor in zip(PARAMS, our_grads, twin_grads, noise):
         assert torch.isfinite(a).all(), f"d/d{name}: non-finite values"
         err, scale = float((a - b).abs().max()), float(b.abs().max())
@@ -117,7 +119,8 @@ def test_float64_gradients_match_finite_differences(antialiased):
     """gradcheck of the hand-written backward, independent of the twin."""
     scene = random_scene(5, depth_m=(2.0, 3.0), spread_m=0.4, scale_m=(0.05, 0.2), seed=5, dtype=torch.float64)
     viewmats, Ks = (t[:2] for t in cameras(torch.float64))  # the two that see all five
-    inputs = [t.clone().requires_grad_(True) for t in (scene.means, scene.quats, scene.scales, scene.opacities, viewmats)]
+    inputs = [t.clone().requires_grad_(True) for t in (scene.means, scene.quats, scene.scales, scene.opacities,
+                                                       viewmats)]
 
     def project(means, quats, scales, opacities, view):
         proj = cpu_projection(means, quats, scales, opacities, view, Ks, antialiased)

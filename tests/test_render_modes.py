@@ -21,7 +21,8 @@ def _cameras(C=3):
 
 @pytest.mark.parametrize("degree", [0, 1, 2, 3])
 def test_sh_colours_match_gsplat_reference(degree):
-    torch_impl = pytest.importorskip("gsplat.cuda._torch_impl", reason="gsplat (pure-PyTorch reference) is not importable")
+    torch_impl = pytest.importorskip("gsplat.cuda._torch_impl",
+                                     reason="gsplat (pure-PyTorch reference) is not importable")
     g = torch.Generator().manual_seed(degree)
     means, coeffs = torch.randn(50, 3, generator=g), torch.randn(2, 50, 16, 3, generator=g)
     centres = torch.randn(2, 3, generator=g)
@@ -83,7 +84,8 @@ def _flat_disc(normal_axis_quat, flip_sign=1.0):
 @pytest.mark.parametrize("quat", [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]])  # normal +z, and flipped to -z
 def test_normal_of_a_facing_disc_points_at_the_camera(quat):
     g = _flat_disc(torch.tensor([quat]))
-    _, alphas, meta = rasterize(*g, viewmat()[None], pinhole_Ks(1, W, H, 40.0), W, H, render_normals=True, backend="torch")
+    _, alphas, meta = rasterize(*g, viewmat()[None], pinhole_Ks(1, W, H, 40.0), W, H, render_normals=True,
+                                backend="torch")
     normals = meta["normals"]
     assert normals.shape == (1, H, W, 3)
     covered = alphas[..., 0] > 0

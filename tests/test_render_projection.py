@@ -48,7 +48,8 @@ def test_radii_follow_the_opacity_aware_rule():
     scene = random_scene(400, spread_m=3.0, seed=2)
     viewmats, Ks = _cameras()
     ours, covars = _project(scene, viewmats, Ks)
-    ref_radii, ref_means2d, _, ref_conics, _ = torch_impl._fully_fused_projection(scene.means, covars, viewmats, Ks, W, H, 0.3)
+    ref_radii, ref_means2d, _, ref_conics, _ = torch_impl._fully_fused_projection(scene.means, covars, viewmats, Ks, W,
+                                                                                  H, 0.3)
     a, b, c = ref_conics.double().unbind(-1)
     det = a * c - b * b
     var = torch.stack([c / det, a / det], dim=-1)  # diagonal of the dilated 2D covariance
@@ -61,7 +62,8 @@ def test_radii_follow_the_opacity_aware_rule():
     # where only the reference keeps a Gaussian, the smaller radius puts it off the image
     only_ref = (ref_radii > 0).all(-1) & ~(ours.radii > 0).all(-1)
     m, r = ref_means2d[only_ref].double(), expected[only_ref]
-    off_image = (m[:, 0] + r[:, 0] <= 0) | (m[:, 0] - r[:, 0] >= W) | (m[:, 1] + r[:, 1] <= 0) | (m[:, 1] - r[:, 1] >= H)
+    off_image = ((m[:, 0] + r[:, 0] <= 0) | (m[:, 0] - r[:, 0] >= W)
+                 | (m[:, 1] + r[:, 1] <= 0) | (m[:, 1] - r[:, 1] >= H))
     assert only_ref.any() and off_image.all()
 
 
@@ -69,7 +71,8 @@ def test_antialiased_compensation_matches_gsplat_reference():
     scene = random_scene(100, scale_m=(0.001, 0.01), seed=4)  # sub-pixel splats: strong compensation
     viewmats, Ks = _cameras()
     ours, covars = _project(scene, viewmats, Ks, antialiased=True)
-    radii, *_, comp = torch_impl._fully_fused_projection(scene.means, covars, viewmats, Ks, W, H, 0.3, calc_compensations=True)
+    radii, *_, comp = torch_impl._fully_fused_projection(scene.means, covars, viewmats, Ks, W, H, 0.3,
+                                                         calc_compensations=True)
     visible = (ours.radii > 0).all(-1)
     assert visible.sum() > 50
     torch.testing.assert_close(ours.opacities[visible], (scene.opacities[None] * comp)[visible], rtol=1e-5, atol=1e-7)

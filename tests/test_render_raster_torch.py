@@ -17,7 +17,8 @@ def _sequential_reference(scene):
     offsets = scene.isect_offsets.reshape(-1).tolist() + [scene.flatten_ids.numel()]
     out = torch.zeros(C, scene.height, scene.width, D, dtype=torch.float64)
     alphas = torch.zeros(C, scene.height, scene.width, 1, dtype=torch.float64)
-    m, con, col, op = (t.reshape(C * N, -1).double() for t in (scene.means2d, scene.conics, scene.colors, scene.opacities))
+    m, con, col, op = (t.reshape(C * N, -1).double()
+                       for t in (scene.means2d, scene.conics, scene.colors, scene.opacities))
     for c in range(C):
         for y in range(scene.height):
             for x in range(scene.width):

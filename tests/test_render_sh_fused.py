@@ -50,7 +50,8 @@ def test_matches_torch_reference(degree, n_rest, C):
     assert (ref == 0).any() or degree == 0
     torch.testing.assert_close(fused, ref, atol=1e-5, rtol=1e-5)
     for name, got, want in zip(("sh0", "shN", "means"), fused_grads, ref_grads):
-        torch.testing.assert_close(got, want, atol=1e-5, rtol=1e-5, msg=lambda m: f"grad of {name}: {m}")
+        torch.testing.assert_close(got, want, atol=1e-5, rtol=1e-5,
+                                   msg=lambda m: f"grad of {name}: {m}")  # noqa: B023
     # Bands above the degree get no gradient; at degree 0 the colour ignores the view direction.
     assert torch.all(fused_grads[1][:, (degree + 1) ** 2 - 1:] == 0)
     if degree == 0:

@@ -72,7 +72,7 @@ def test_units_missing_for_either_row_are_dropped_from_the_pair():
 def test_a_row_without_a_number_takes_no_part():
     shown, units = column(a=[3.0, 3.1, 3.2], b=[2.0, 2.1, 2.2], c=[9.0, 9.0, math.nan])
     ranking = rank_column(shown, units, +1)
-    assert ranking.marks == {"a": "best"} and all("c" not in (l.first, l.second) for l in ranking.leads)
+    assert ranking.marks == {"a": "best"} and all("c" not in (lead.first, lead.second) for lead in ranking.leads)
 
 
 def test_the_bootstrap_is_reproducible():

@@ -24,8 +24,10 @@ def test_read_curve_names_the_missing_column(tmp_path: Path) -> None:
 def test_one_panel_per_scene_one_line_per_method(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     import matplotlib.pyplot as plt
 
-    frame = lambda offset: pd.DataFrame({"train_s": [1.0, 2.0, 3.0], "step": [1, 2, 3], "n_gaussians": [5, 5, 5],
-                                         "psnr": [20.0 + offset, 21.0 + offset, 22.0 + offset], "ssim": [0.9] * 3})
+    def frame(offset: float) -> pd.DataFrame:
+        return pd.DataFrame({"train_s": [1.0, 2.0, 3.0], "step": [1, 2, 3], "n_gaussians": [5, 5, 5],
+                             "psnr": [20.0 + offset, 21.0 + offset, 22.0 + offset], "ssim": [0.9] * 3})
+
     panels = {"a": {"m1": frame(0), "m2": frame(1)}, "b": {"m1": frame(2)}}
     figures = []
     monkeypatch.setattr(plt, "close", lambda fig: figures.append(fig))

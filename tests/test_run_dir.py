@@ -23,7 +23,8 @@ def read_rows(path):
 # atomic -------------------------------------------------------------------------------------
 def test_find_non_finite_names_the_first_bad_key_path():
     assert find_non_finite({"a": 1.0, "b": [1, 2.5, {"c": "x"}]}) is None
-    assert find_non_finite({"m": {"views": [{"psnr": 30.0}, {"psnr": float("nan")}]}, "z": float("inf")}) == "m.views[1].psnr"
+    assert find_non_finite({"m": {"views": [{"psnr": 30.0}, {"psnr": float("nan")}]},
+                            "z": float("inf")}) == "m.views[1].psnr"
     assert find_non_finite([0.0, float("-inf")]) == "[1]"
     assert find_non_finite(float("nan")) == "<root>"
 

@@ -38,7 +38,8 @@ def wait_for(condition, timeout_s: float = 300.0) -> None:
 
 def started_not_done(out: Path) -> list[Path]:
     runs = out / "runs"
-    return [d for d in runs.iterdir() if (d / "log.txt").is_file() and not (d / "DONE").exists()] if runs.is_dir() else []
+    return [d for d in runs.iterdir() if (d / "log.txt").is_file()
+            and not (d / "DONE").exists()] if runs.is_dir() else []
 
 
 def done(out: Path) -> list[Path]:

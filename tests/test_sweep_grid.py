@@ -41,7 +41,8 @@ def test_crossed_grid_and_variants_keep_file_order(tmp_path):
     ''' + SCENE))
     labels = [r.label for r in grid.runs if r.seed == 0]
     assert labels[:4] == ["plain, tone.name=off, strategy.absgrad=false", "plain, tone.name=off, strategy.absgrad=true",
-                          "plain, tone.name=affine, strategy.absgrad=false", "plain, tone.name=affine, strategy.absgrad=true"]
+                          "plain, tone.name=affine, strategy.absgrad=false",
+                          "plain, tone.name=affine, strategy.absgrad=true"]
     assert labels[4].startswith("posed") and len(labels) == 8
     assert [r.seed for r in grid.runs] == [0] * 8 + [1] * 8
     posed = grid.runs[4]

@@ -80,7 +80,8 @@ def test_sweeps_sharing_a_store_share_their_common_runs(tmp_path):
     first = run_sweep(tiny_grid(tmp_path), tmp_path / "a", progress=False, store=store)
     assert first.counts()["launched"] == 2
     (tmp_path / "b").mkdir()
-    second = run_sweep(tiny_grid(tmp_path / "b", methods=("3dgs",)), tmp_path / "b" / "out", progress=False, store=store)
+    second = run_sweep(tiny_grid(tmp_path / "b", methods=("3dgs",)), tmp_path / "b" / "out", progress=False,
+                       store=store)
     assert second.counts() == {"rows": 1, "reused": 0, "skipped_done": 1, "launched": 0, "failed": 0}
 
 

@@ -9,7 +9,8 @@ from lhgs.data import Capture
 
 
 def test_synth_writes_loadable_captures(tmp_path, capsys):
-    assert cli.main(["synth", "bedroom", "playroom", "--out", str(tmp_path), "--res", "40x30", "--frames", "3", "--seed", "7"]) == 0
+    assert cli.main(["synth", "bedroom", "playroom", "--out", str(tmp_path), "--res", "40x30", "--frames", "3",
+                     "--seed", "7"]) == 0
     for name in ("bedroom", "playroom"):
         cap = Capture.load(tmp_path / name)
         assert len(cap) == 3 and cap.frames[0].intrinsics.width == 40 and cap.frames[0].intrinsics.height == 30
@@ -23,7 +24,8 @@ def test_ideal_flag_and_config_file(tmp_path):
     assert cli.main(["synth", "studio", "--out", str(tmp_path / "c"), "--config", str(toml)]) == 0
     cap = Capture.load(tmp_path / "c" / "studio")
     assert len(cap) == 2 and cap.scene_info["config"]["drift"]["translation_m_per_s"] == 0.0
-    assert cli.main(["synth", "studio", "--out", str(tmp_path / "i"), "--ideal", "--res", "16x12", "--frames", "2"]) == 0
+    assert cli.main(["synth", "studio", "--out", str(tmp_path / "i"), "--ideal", "--res", "16x12", "--frames",
+                     "2"]) == 0
     assert Capture.load(tmp_path / "i" / "studio").frames[1].exposure.gain == (1.0, 1.0, 1.0)
 
 

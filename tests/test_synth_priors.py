@@ -32,7 +32,8 @@ def away_from_edges(depth: np.ndarray, normal: np.ndarray, margin_px: int) -> np
     """[H, W] pixels more than margin_px from any depth step (> 2 %) or normal crease (> 10 deg)."""
     edge = np.zeros(depth.shape, dtype=bool)
     for axis in (0, 1):
-        step = np.abs(np.diff(depth, axis=axis)) > 0.02 * np.minimum(np.delete(depth, -1, axis), np.delete(depth, 0, axis))
+        step = np.abs(np.diff(depth, axis=axis)) > 0.02 * np.minimum(np.delete(depth, -1, axis),
+                                                                     np.delete(depth, 0, axis))
         crease = np.sum(np.diff(normal, axis=axis) ** 2, axis=-1) > (2 * np.sin(np.radians(5))) ** 2
         pad = [(0, 1) if a == axis else (0, 0) for a in range(2)]
         edge |= np.pad(step | crease, pad)
@@ -97,7 +98,9 @@ def test_normal_prior_error_matches_configured_angle(noisy):
 def test_depth_prior_with_noise_only_recovers_exact_affine(tmp_path):
     from lhgs.synth import DepthPriorConfig
 
-    cfg = SynthConfig(**{**SIZE, "frames": 8}, depth_prior=DepthPriorConfig(lowfreq_rel=0.0, object_offset_m=0.0, edge_blur_sigma_frac=0.0, noise_rel=0.005))
+    cfg = SynthConfig(**{**SIZE, "frames": 8},
+                      depth_prior=DepthPriorConfig(lowfreq_rel=0.0, object_offset_m=0.0, edge_blur_sigma_frac=0.0,
+                                                   noise_rel=0.005))
     cap = Capture.load(generate("bedroom", tmp_path, cfg))
     info = cap.scene_info["depth_prior"]
     for i in range(len(cap)):

@@ -64,7 +64,8 @@ def _point_below_square_light(half_m: float, height_m: float) -> float:
     """Irradiance per unit radiance below the centre of a 2a x 2a Lambertian square at
     height h: four corner rectangles, each pi * F with the standard corner form factor."""
     X = Y = half_m / height_m
-    f = (X / math.sqrt(1 + X * X) * math.atan(Y / math.sqrt(1 + X * X)) + Y / math.sqrt(1 + Y * Y) * math.atan(X / math.sqrt(1 + Y * Y))) / (2 * math.pi)
+    f = (X / math.sqrt(1 + X * X) * math.atan(Y / math.sqrt(1 + X * X))
+         + Y / math.sqrt(1 + Y * Y) * math.atan(X / math.sqrt(1 + Y * Y))) / (2 * math.pi)
     return 4 * math.pi * f
 
 
@@ -73,7 +74,8 @@ def _lit_room(blocker: bool) -> Scene:
     panel, light = ceiling_panel(size, (2.0, 2.0), 0.3, (10.0, 10.0, 10.0))
     objects = (panel,) + ((Box((1.8, 1.5, 1.8), (2.2, 1.6, 2.2), "paint_grey", "blocker"),) if blocker else ())
     walls = dict.fromkeys(("x0", "x1", "z0", "z1"), "paint_white")
-    return Scene("lit", size, room_shell(size, walls, "paint_white", "paint_white"), objects, palette({}), (light,), (2.0, 1.5, 2.0), 0.2)
+    return Scene("lit", size, room_shell(size, walls, "paint_white", "paint_white"), objects, palette({}), (light,),
+                 (2.0, 1.5, 2.0), 0.2)
 
 
 @pytest.mark.parametrize("blocker", [False, True])
@@ -106,5 +108,6 @@ def test_chunked_rendering_equals_one_chunk():
     c2w = look_outward(np.array([X / 2, 1.5, Z / 2]), np.array([1.0, 0.1, -1.0]))
     intr = phone_intrinsics(40, 30, 65.0)
     whole, chunked = render_view(scene, c2w, intr, chunk_rays=1 << 16), render_view(scene, c2w, intr, chunk_rays=40 * 7)
-    for a, b in zip((whole.radiance, whole.depth_z_m, whole.normal_gl, whole.object_id), (chunked.radiance, chunked.depth_z_m, chunked.normal_gl, chunked.object_id)):
+    for a, b in zip((whole.radiance, whole.depth_z_m, whole.normal_gl, whole.object_id),
+                    (chunked.radiance, chunked.depth_z_m, chunked.normal_gl, chunked.object_id)):
         np.testing.assert_array_equal(a, b)

@@ -33,7 +33,8 @@ def test_profiles_set_their_lengths():
 
 
 def test_overrides_apply_in_order():
-    cfg = load_train_config("lighthousegs", "smoke", ["steps=7", "steps=9", "backend.name=torch", "optim.means_lr=1e-3"])
+    cfg = load_train_config("lighthousegs", "smoke",
+                            ["steps=7", "steps=9", "backend.name=torch", "optim.means_lr=1e-3"])
     assert cfg.steps == 9 and cfg.backend["name"] == "torch" and cfg.optim.means_lr == 1e-3
     assert type(build_modules(cfg).backend).registry_name == "torch"
     # Untouched entries of an overridden table survive the merge.
@@ -98,7 +99,8 @@ def test_method_and_profile_from_toml_paths(tmp_path):
 
 @pytest.mark.parametrize("method", METHODS)
 def test_resolved_config_loads_back_equal(method):
-    cfg = load_train_config(method, "smoke", ["regularizer.normal_cos.weight=0", "seed=3"] if method == "lighthousegs" else ["seed=3"])
+    cfg = load_train_config(method, "smoke",
+                            ["regularizer.normal_cos.weight=0", "seed=3"] if method == "lighthousegs" else ["seed=3"])
     data = json.loads(json.dumps(resolved(cfg)))
     back = from_dict(TrainConfig, data, source="config.json")
     # The slot tables come back completed with their entries' defaults: equal as typed configs.

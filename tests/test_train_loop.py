@@ -14,18 +14,17 @@ from lhgs.eval.image_metrics import psnr
 from lhgs.init.cache import load_or_run
 from lhgs.init.gaussians import init_gaussians
 from lhgs.model.gaussians import GaussianModel
-from lhgs.regularizer.base import Needs
 from lhgs.registry import build_config
+from lhgs.regularizer.base import Needs
 from lhgs.train import loop
 from lhgs.train.clock import Clock
 from lhgs.train.config import build_modules, load_train_config
 from lhgs.train.guard import NonFiniteError
 from lhgs.train.loop import train
-from lhgs.train.run import run
 from lhgs.train.render_views import render_views
+from lhgs.train.run import run
 from lhgs.train.scene_data import load_scene, scene_scale
-from tests.train_scenes import one_thread, cache_env  # noqa: F401  (module-wide autouse fixtures)
-from tests.train_scenes import smoke_capture
+from tests.train_scenes import cache_env, one_thread, smoke_capture  # noqa: F401  (module-wide autouse fixtures)
 
 # Smoke profile, a 3k-point scaffold, the compiled CPU kernel: a step takes milliseconds.
 BASE = ["init.target_points=3000", "backend.name=cpu"]
@@ -103,15 +102,16 @@ def test_poisoned_parameter_stops_at_step_zero(capture, monkeypatch):
 
 
 def train_both(capture: Capture, overrides: list[str]) -> dict:
-    return {name: train(capture, load_train_config("3dgs", "smoke", ["init.target_points=3000", f"backend.name={name}"] + overrides))
+    return {name: train(capture, load_train_config("3dgs", "smoke",
+                                                   ["init.target_points=3000", f"backend.name={name}"] + overrides))
             for name in ("cpu", "torch")}
 
 
 @pytest.fixture(scope="module")
 def three_step_runs(capture):
     # Three steps take in a split and an opacity reset (both on step 1 of the mapped schedule)
-    # and a step on the split model.
-    return train_both(capture, ["steps=3"])
+    # and a step on the split model: the paper's clock, not the smoke profile's re-timed one.
+    return train_both(capture, ["steps=3", "strategy.refine_every=100", "strategy.reset_every=3000"])
 
 
 def max_image_difference(runs: dict) -> float:

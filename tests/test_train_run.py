@@ -20,8 +20,7 @@ from lhgs.train.config import TrainConfig, load_train_config, resolved
 from lhgs.train.guard import NonFiniteError
 from lhgs.train.loop import train
 from lhgs.train.run import run
-from tests.train_scenes import one_thread, cache_env  # noqa: F401  (module-wide autouse fixtures)
-from tests.train_scenes import smoke_capture
+from tests.train_scenes import cache_env, one_thread, smoke_capture  # noqa: F401  (module-wide autouse fixtures)
 
 # LighthouseGS (pose and tone corrections, every regularizer) on the smoke profile, shortened:
 # 10 steps give the 5 curve points of the profile's curve_every; 3 test-time refinement steps.
@@ -94,7 +93,8 @@ def test_done_is_written_last(cli_run):
 
 
 def test_one_seed_gives_one_result(cli_run, capture_dir, tmp_path):
-    again = run(capture_dir, load_train_config("lighthousegs", "smoke", OVERRIDES), tmp_path / "again", OVERRIDES, live=False)
+    again = run(capture_dir, load_train_config("lighthousegs", "smoke", OVERRIDES), tmp_path / "again", OVERRIDES,
+                live=False)
     first = read_json(cli_run / "results.json")
     for key in ("psnr", "ssim", "psnr_ttr", "ssim_ttr", "n_gaussians", "pose_train_rot_deg_mean"):
         assert again[key] == first[key], key
@@ -128,7 +128,8 @@ def test_diverged_run_leaves_failed_and_no_results(capture_dir, tmp_path):
 
 def test_cli_reports_a_diverged_run_as_an_error(capture_dir, tmp_path, capsys):
     argv = ["train", str(capture_dir), "--method", "3dgs", "--profile", "smoke", "--out", str(tmp_path / "bad")]
-    assert main(argv + ["--set", "steps=3", "--set", "init.target_points=3000", "--set", "optim.scales_lr=5e3"]) == EXIT_BAD_INPUT
+    assert main(argv + ["--set", "steps=3", "--set", "init.target_points=3000", "--set",
+                        "optim.scales_lr=5e3"]) == EXIT_BAD_INPUT
     # At 3 steps a curve point follows every step: its render after step 0 is the first to meet
     # the overflowed scales, and the error names the step that produced them.
     assert "step 0: scales is not finite" in capsys.readouterr().err

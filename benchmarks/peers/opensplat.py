@@ -204,7 +204,8 @@ def _points_layout_ok(path: Path) -> bool:
 def _write_points(src: Path, dst: Path) -> None:
     """Rewrite any binary point PLY with x y z (+ red green blue) as float x y z uchar red green blue."""
     v = _read_vertices(src)
-    out = np.zeros(len(v), dtype=[("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("red", "u1"), ("green", "u1"), ("blue", "u1")])
+    out = np.zeros(len(v), dtype=[("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("red", "u1"), ("green", "u1"),
+                                  ("blue", "u1")])
     for key in ("x", "y", "z"):
         out[key] = v[key]
     for key in ("red", "green", "blue"):
@@ -291,9 +292,10 @@ def run(binary: str | Path, folder: str | Path, steps: int, save_every: int, out
     also records that startup separately: every stdout ``Step N:`` line (printed each step on
     the CPU, after the backward pass) is timestamped, ``ms_per_step`` is the mean interval
     between the first and last of them, and ``startup_s`` is the time of the ``Step 1`` line
-    (so it includes step 1's forward and backward pass, ~0.3 s of it at 160x120). The final ``splat.ply`` is listed only when ``steps`` is not a multiple of
-    ``save_every``. ``threads`` sets OMP_NUM_THREADS (libtorch's intra-op threads). Its stdout,
-    each line prefixed with seconds since the start, goes to ``out_dir/opensplat.log``.
+    (so it includes step 1's forward and backward pass, ~0.3 s of it at 160x120). The final
+    ``splat.ply`` is listed only when ``steps`` is not a multiple of ``save_every``. ``threads``
+    sets OMP_NUM_THREADS (libtorch's intra-op threads). Its stdout, each line prefixed with
+    seconds since the start, goes to ``out_dir/opensplat.log``.
     """
     binary, folder, out = Path(binary).resolve(), Path(folder).resolve(), Path(out_dir).resolve()
     out.mkdir(parents=True, exist_ok=True)
@@ -331,7 +333,8 @@ def run(binary: str | Path, folder: str | Path, steps: int, save_every: int, out
             done = proc.poll() is not None
             now = time.perf_counter() - t0
             while pending and (out / f"splat_{pending[0]}.ply").exists():
-                checkpoints.append({"step": pending[0], "wall_s": round(now, 4), "ply": str(out / f"splat_{pending[0]}.ply")})
+                checkpoints.append({"step": pending[0], "wall_s": round(now, 4),
+                                    "ply": str(out / f"splat_{pending[0]}.ply")})
                 pending.pop(0)
             if done:
                 break
@@ -358,7 +361,8 @@ def run(binary: str | Path, folder: str | Path, steps: int, save_every: int, out
     record = {
         "peer": "opensplat", "command": cmd[:1] + ["FOLDER"] + cmd[2:], "folder": str(folder),
         "steps": steps, "save_every": save_every, "threads": threads,
-        "timing": "wall_s: process start to checkpoint file appearance (includes startup_s, the time to the Step 1 line)",
+        "timing": "wall_s: process start to checkpoint file appearance "
+                  "(includes startup_s, the time to the Step 1 line)",
         "startup_s": startup_s, "ms_per_step": ms_per_step, "total_s": round(total_s, 4),
         "checkpoints": checkpoints,
     }
@@ -381,13 +385,13 @@ def score(capture_dir: str | Path, run_dir: str | Path, max_width: int = 160) ->
     rendering and counted in ``n_nonfinite_dropped``; ``n_gaussians`` counts the rest.
     """
     from lhgs.data.capture import Capture
+    from lhgs.eval.lpips import Unavailable
     from lhgs.eval.predictions import write_predictions
     from lhgs.eval.score import score_views
-    from lhgs.eval.lpips import Unavailable
     from lhgs.model.gaussians import GaussianModel, OptimConfig, sh_degree_of
     from lhgs.pose.off import NoPose
-    from lhgs.regularizer.base import Needs
     from lhgs.registry import get
+    from lhgs.regularizer.base import Needs
     from lhgs.tone.off import NoTone
     from lhgs.train.scene_data import load_scene
 
@@ -402,10 +406,11 @@ def score(capture_dir: str | Path, run_dir: str | Path, max_width: int = 160) ->
         params = {k: v[finite].contiguous() for k, v in params.items()}  # OpenSplat can leave NaN Gaussians
         model = GaussianModel(params, OptimConfig(), 1.0, sh_degree_of(params["shN"]))
         folder = run_dir / "predictions" / f"{ck['step']:06d}"
-        write_predictions(folder, test.frame_ids, model, test.cameras, pose, tone, get("backend", "cpu")(), model.sh_degree)
+        write_predictions(folder, test.frame_ids, model, test.cameras, pose, tone, get("backend", "cpu")(),
+                          model.sh_degree)
         scores = score_views(capture, folder, Unavailable("not needed for the curve"))
-        rows.append((ck["wall_s"] - (record["startup_s"] or 0.0), ck["step"], len(model), scores["psnr"], scores["ssim"],
-                     int((~finite).sum())))
+        rows.append((ck["wall_s"] - (record["startup_s"] or 0.0), ck["step"], len(model), scores["psnr"],
+                     scores["ssim"], int((~finite).sum())))
     out = run_dir / "curve.csv"
     lines = ["train_s,step,n_gaussians,psnr,ssim,n_nonfinite_dropped"]
     lines += [f"{t:.4f},{step},{n},{p:.4f},{q:.4f},{bad}" for t, step, n, p, q, bad in rows]

@@ -11,9 +11,8 @@ relies on autograd for the backward pass. Single camera only.
 from __future__ import annotations
 
 import torch
-from torch import Tensor
-
 from gsplat.cuda._torch_impl import _fully_fused_projection, _quat_scale_to_covar_preci
+from torch import Tensor
 
 
 def bin_gaussians(means2d: Tensor, radii: Tensor, depths: Tensor, tile_size: int, tiles_x: int,
@@ -58,7 +57,8 @@ def render(means: Tensor, quats: Tensor, scales: Tensor, opacities: Tensor, colo
     pix = torch.stack([tx[:, None] * tile_size + px.reshape(1, -1), ty[:, None] * tile_size + py.reshape(1, -1)], -1)
     delta = means2d[table][:, None] - (pix.float() + 0.5)[:, :, None]  # [n_tiles, P, K, 2]
     con = conics[table][:, None]
-    sigma = 0.5 * (con[..., 0] * delta[..., 0] ** 2 + con[..., 2] * delta[..., 1] ** 2) + con[..., 1] * delta[..., 0] * delta[..., 1]
+    sigma = (0.5 * (con[..., 0] * delta[..., 0] ** 2 + con[..., 2] * delta[..., 1] ** 2)
+             + con[..., 1] * delta[..., 0] * delta[..., 1])
     alpha = torch.clamp_max(opacities[table][:, None] * torch.exp(-sigma.clamp_min(0)), 0.999)
     keep = present[:, None] & (sigma >= 0) & (alpha >= 1 / 255)
     alpha = torch.where(keep, alpha, torch.zeros_like(alpha))

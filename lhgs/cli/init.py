@@ -10,11 +10,13 @@ HELP = "Initialize a capture's points: a PLY file and a JSON report"
 
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("capture", metavar="CAPTURE", help="capture folder (with transforms.json)")
-    parser.add_argument("--init", default="plane_scaffold", metavar="NAME", help="init registry entry (default plane_scaffold)")
+    parser.add_argument("--init", default="plane_scaffold", metavar="NAME",
+                        help="init registry entry (default plane_scaffold)")
     parser.add_argument("--config", default=None, metavar="TOML", help="fields of the init's config table (strict)")
     parser.add_argument("--out", default=None, metavar="PLY", help="write the points here (binary PLY)")
     parser.add_argument("--report", default=None, metavar="JSON", help="write stats and quality here")
-    parser.add_argument("--cache-dir", default=None, help="cache folder (default $LHGS_CACHE_DIR or CAPTURE/.lhgs_cache)")
+    parser.add_argument("--cache-dir", default=None,
+                        help="cache folder (default $LHGS_CACHE_DIR or CAPTURE/.lhgs_cache)")
     parser.add_argument("--no-cache", action="store_true", help="always compute, never read or write the cache")
 
 
@@ -49,7 +51,8 @@ def run(args: argparse.Namespace) -> int:
         result.stats.setdefault("time_s", time.perf_counter() - start)
     else:
         result, hit = load_or_run(capture, config, Path(args.cache_dir) if args.cache_dir else None)
-    report = {"init": args.init, "config": to_dict(config), "config_hash": config_hash(config), "capture": str(capture.root), "cache_hit": hit, "stats": result.stats}
+    report = {"init": args.init, "config": to_dict(config), "config_hash": config_hash(config),
+              "capture": str(capture.root), "cache_hit": hit, "stats": result.stats}
     if has_ground_truth(capture):
         report["quality"] = init_quality(capture, result).to_dict()
     if args.out:
@@ -60,5 +63,6 @@ def run(args: argparse.Namespace) -> int:
     summary = report.get("quality", {})
     # The gauge-fixed figures too where the init has them: a relative prior's scaffold is scored up to scale.
     shown = ("accuracy_median_m", "completeness_5cm", "accuracy_gauge_median_m", "completeness_gauge_5cm")
-    print(f"{args.init}: {len(result.points)} points" + (" (cached)" if hit else "") + "".join(f", {k} {summary[k]:.4g}" for k in shown if summary.get(k) is not None))
+    print(f"{args.init}: {len(result.points)} points" + (" (cached)" if hit else "")
+          + "".join(f", {k} {summary[k]:.4g}" for k in shown if summary.get(k) is not None))
     return 0

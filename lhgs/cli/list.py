@@ -12,8 +12,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from lhgs.registry import SLOTS, describe_entries
     from lhgs.errors import ConfigError
+    from lhgs.registry import SLOTS, describe_entries
 
     if args.slot is not None and args.slot not in SLOTS:
         raise ConfigError("lhgs list", "SLOT", f"unknown slot {args.slot!r} (known: {', '.join(SLOTS)})")

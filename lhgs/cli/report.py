@@ -10,7 +10,8 @@ HELP = "Write a study's tables (CSV, Markdown, LaTeX) and error-against-time fig
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("runs", metavar="DIR", help="a sweep folder (with sweep.json) or any folder of run directories")
     parser.add_argument("--out", required=True, metavar="DIR", help="report folder, e.g. reports/<study>")
-    parser.add_argument("--paper", default=None, help="the paper table to set beside ours (default: the grid's `paper`)")
+    parser.add_argument("--paper", default=None,
+                        help="the paper table to set beside ours (default: the grid's `paper`)")
 
 
 def run(args: argparse.Namespace) -> int:

@@ -8,7 +8,8 @@ HELP = "Run the stiff- and extreme-case catalogue through the real code paths; w
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--out", default="reports/stability", metavar="DIR", help="table folder (default reports/stability)")
+    parser.add_argument("--out", default="reports/stability", metavar="DIR",
+                        help="table folder (default reports/stability)")
     parser.add_argument("--only", default=None, metavar="TEXT", help="only the cases whose name contains TEXT")
 
 

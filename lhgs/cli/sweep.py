@@ -10,12 +10,15 @@ HELP = "Run the sweep of a grid file into a folder (resumable; --dry-run shows t
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("grid", metavar="GRID", help="grid file (.toml: base, grid, variants, scenes, seeds)")
     parser.add_argument("--out", required=True, metavar="DIR", help="sweep folder (runs, scenes, sweep.json)")
-    parser.add_argument("--executor", choices=("local", "ray"), default="local", help="where runs execute (default local)")
+    parser.add_argument("--executor", choices=("local", "ray"), default="local",
+                        help="where runs execute (default local)")
     parser.add_argument("--jobs", type=int, default=1, help="local worker processes (default 1: in this process)")
     parser.add_argument("--address", default=None, help="Ray cluster address (default: start a local Ray)")
     parser.add_argument("--store", default=None, metavar="DIR",
-                        help="runs and scenes shared with other sweeps (default: OUT); a run any of them finished is reused")
-    parser.add_argument("--dry-run", action="store_true", help="print what would run, what is reused and why; run nothing")
+                        help="runs and scenes shared with other sweeps (default: OUT); "
+                             "a run any of them finished is reused")
+    parser.add_argument("--dry-run", action="store_true",
+                        help="print what would run, what is reused and why; run nothing")
 
 
 def run(args: argparse.Namespace) -> int:

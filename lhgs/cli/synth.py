@@ -10,16 +10,21 @@ HELP = "Write synthetic lighthouse-sweep captures of the built-in rooms"
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("names", nargs="+", metavar="NAME", help="scene names (playroom, bedroom, primary_bedroom, living_room, studio) or 'all'")
+    parser.add_argument("names", nargs="+", metavar="NAME",
+                        help="scene names (playroom, bedroom, primary_bedroom, living_room, studio) or 'all'")
     parser.add_argument("--out", required=True, help="output folder; each scene is written to OUT/NAME/")
     parser.add_argument("--res", default=None, metavar="WxH", help="image size in pixels (default 160x120)")
     parser.add_argument("--frames", type=int, default=None, help="frames in the sweep (default 48)")
     parser.add_argument("--seed", type=int, default=None, help="random seed of the camera and its effects (default 0)")
-    parser.add_argument("--config", default=None, metavar="TOML", help="a SynthConfig table; the flags above override it")
-    parser.add_argument("--ideal", action="store_true", help="switch every camera effect off (exact priors, no drift, unit exposure)")
-    parser.add_argument("--priors", default=None, metavar="LEVEL", help="prior-quality level: ideal, good, typical (default) or poor")
+    parser.add_argument("--config", default=None, metavar="TOML",
+                        help="a SynthConfig table; the flags above override it")
+    parser.add_argument("--ideal", action="store_true",
+                        help="switch every camera effect off (exact priors, no drift, unit exposure)")
+    parser.add_argument("--priors", default=None, metavar="LEVEL",
+                        help="prior-quality level: ideal, good, typical (default) or poor")
     parser.add_argument("--prior-depth-space", default=None, choices=("depth", "inverse"),
-                        help="write depth priors affine in z (depth, default) or in 1/z (inverse, as relative-depth networks)")
+                        help="write depth priors affine in z (depth, default) "
+                             "or in 1/z (inverse, as relative-depth networks)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -44,7 +49,8 @@ def run(args: argparse.Namespace) -> int:
     cfg = dataclasses.replace(cfg, **{k: v for k, v in overrides.items() if v is not None})
     if args.priors is not None:
         if args.priors not in PRIOR_LEVELS:
-            raise ConfigError("lhgs synth", "--priors", f"unknown level {args.priors!r} (known: {', '.join(PRIOR_LEVELS)})")
+            raise ConfigError("lhgs synth", "--priors",
+                              f"unknown level {args.priors!r} (known: {', '.join(PRIOR_LEVELS)})")
         cfg = with_prior_level(cfg, args.priors)
     if args.prior_depth_space is not None:
         cfg = dataclasses.replace(cfg, depth_prior=dataclasses.replace(cfg.depth_prior, space=args.prior_depth_space))

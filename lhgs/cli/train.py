@@ -9,8 +9,10 @@ HELP = "Train and evaluate a method on a capture, writing a self-describing run 
 
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("capture", metavar="CAPTURE", help="capture folder (with transforms.json)")
-    parser.add_argument("--method", required=True, help="a method of configs/methods (lighthousegs, 3dgs) or a .toml path")
-    parser.add_argument("--profile", default="cpu", help="a profile of configs/profiles (smoke, cpu, paper) or a .toml path (default cpu)")
+    parser.add_argument("--method", required=True,
+                        help="a method of configs/methods (lighthousegs, 3dgs) or a .toml path")
+    parser.add_argument("--profile", default="cpu",
+                        help="a profile of configs/profiles (smoke, cpu, paper) or a .toml path (default cpu)")
     parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                         help="override a config field, e.g. --set backend.name=torch (repeatable)")
     parser.add_argument("--out", required=True, metavar="RUN", help="run directory to write")

@@ -93,7 +93,7 @@ class Capture:
         self.prior_depth_space = prior_depth_space
 
     @classmethod
-    def load(cls, root: str | Path) -> "Capture":
+    def load(cls, root: str | Path) -> Capture:
         root = Path(root)
         path = root / TRANSFORMS
         if not path.is_file():

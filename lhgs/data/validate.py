@@ -45,7 +45,8 @@ def validate_capture(root: str | Path) -> CaptureSummary:
     """Read every file of the capture at ``root``; raise CaptureError at the first violation."""
     capture = Capture.load(root)
     if not capture.train_indices:
-        raise CaptureError(capture.root / TRANSFORMS, "frames[*].split", "no train frame", "a capture needs training views")
+        raise CaptureError(capture.root / TRANSFORMS, "frames[*].split", "no train frame",
+                           "a capture needs training views")
     for frame in capture.frames:
         capture.image(frame.index)
         for key in frame.maps:
@@ -80,7 +81,8 @@ def _check_inverse(prior: np.ndarray, depth: np.ndarray | None, path: Path, wher
     if bad.any():
         row, col = np.argwhere(bad)[0]
         raise CaptureError(path, where, f"{prior[row, col]:.4g} at pixel ({col}, {row})",
-                           "prior_depth_space is 'inverse': values are affine in 1/z and must be positive where a depth is expected")
+                           "prior_depth_space is 'inverse': values are affine in 1/z "
+                           "and must be positive where a depth is expected")
 
 
 def _check_unit(normals: np.ndarray, path: Path, where: str) -> None:
@@ -90,4 +92,5 @@ def _check_unit(normals: np.ndarray, path: Path, where: str) -> None:
     bad = present & (np.abs(norm - 1.0) > UNIT_TOL)
     if bad.any():
         row, col = np.argwhere(bad)[0]
-        raise CaptureError(path, where, f"|n| = {norm[row, col]:.4g} at pixel ({col}, {row})", "normals must be unit vectors")
+        raise CaptureError(path, where, f"|n| = {norm[row, col]:.4g} at pixel ({col}, {row})",
+                           "normals must be unit vectors")

@@ -1,4 +1,4 @@
-"""Writes a capture folder in the format ``Capture.load`` reads (shared/CAPTURE_FORMAT.md).
+"""Writes a capture folder in the format ``Capture.load`` reads (docs/capture_format.md).
 
 Output is deterministic: the same inputs give byte-identical files (PNG through OpenCV
 with fixed compression, ``.npy`` through numpy, JSON with a fixed key order).
@@ -39,8 +39,8 @@ class FrameRecord:
     timestamp: float | None = None
 
 
-def write_capture(root: str | Path, intrinsics: Intrinsics, frames: Iterable[FrameRecord], scene_info: dict[str, Any] | None = None,
-                  prior_depth_space: str = "depth") -> Path:
+def write_capture(root: str | Path, intrinsics: Intrinsics, frames: Iterable[FrameRecord],
+                  scene_info: dict[str, Any] | None = None, prior_depth_space: str = "depth") -> Path:
     """Write ``frames`` under ``root``; returns the path of transforms.json.
 
     ``prior_depth_space`` is written only when it is not the default ``depth``, so captures
@@ -57,7 +57,8 @@ def write_capture(root: str | Path, intrinsics: Intrinsics, frames: Iterable[Fra
     for i, rec in enumerate(frames):
         name = f"{i:04d}"
         if rec.image.dtype != np.uint8 or rec.image.shape != (intrinsics.height, intrinsics.width, 3):
-            raise ValueError(f"frame {i}: image must be uint8 [{intrinsics.height}, {intrinsics.width}, 3], got {rec.image.dtype} {rec.image.shape}")
+            raise ValueError(f"frame {i}: image must be uint8 [{intrinsics.height}, {intrinsics.width}, 3], "
+                             f"got {rec.image.dtype} {rec.image.shape}")
         cv2.imwrite(str(root / "images" / f"{name}.png"), rec.image[..., ::-1], [cv2.IMWRITE_PNG_COMPRESSION, 6])
         entry: dict[str, Any] = {"file_path": f"images/{name}.png", "transform_matrix": _rows(rec.c2w_gl)}
         if rec.gt_c2w_gl is not None:
@@ -70,7 +71,8 @@ def write_capture(root: str | Path, intrinsics: Intrinsics, frames: Iterable[Fra
             np.save(root / folder / f"{name}.npy", np.ascontiguousarray(arr, dtype=np.float32))
             entry[key] = f"{folder}/{name}.npy"
         if rec.exposure is not None:
-            entry["exposure"] = {"gain": [float(g) for g in rec.exposure.gain], "bias": [float(b) for b in rec.exposure.bias]}
+            entry["exposure"] = {"gain": [float(g) for g in rec.exposure.gain],
+                                 "bias": [float(b) for b in rec.exposure.bias]}
         if rec.timestamp is not None:
             entry["timestamp"] = float(rec.timestamp)
         entries.append(entry)

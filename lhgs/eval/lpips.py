@@ -19,7 +19,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import torch
-import torch.nn.functional as F
 
 from lhgs.errors import LhgsError
 
@@ -111,7 +110,7 @@ class LPIPS(torch.nn.Module):
         self.eval()
 
     @classmethod
-    def from_files(cls, trunk_path: str | Path, heads_path: str | Path) -> "LPIPS":
+    def from_files(cls, trunk_path: str | Path, heads_path: str | Path) -> LPIPS:
         """Network with weights from a torchvision AlexNet and an lpips ``alex.pth`` file;
         raises WeightsError naming the file and the key when one is missing or misshapen."""
         model = cls()

@@ -50,7 +50,8 @@ def write_predictions(folder: Path, frame_ids: list[int], model: Model, cameras:
             image, viewmat, render = render_view(model, cameras, k, pose, tone, backend, sh_degree, Needs(depth=True))
             depth = (render.depth[0, ..., 0] * (render.alphas[0, ..., 0] > 1e-3)).numpy().astype(np.float32)
             name = f"{frame:04d}"
-            cv2.imwrite(str(folder / "images" / f"{name}.png"), np.round(image.numpy()[..., ::-1] * 255).astype(np.uint8))
+            cv2.imwrite(str(folder / "images" / f"{name}.png"),
+                        np.round(image.numpy()[..., ::-1] * 255).astype(np.uint8))
             np.save(folder / "depth" / f"{name}.npy", depth)
             views.append({
                 "frame": frame, "image": f"images/{name}.png", "depth": f"depth/{name}.npy",

@@ -37,7 +37,8 @@ def refine_test_views(model: Model, cameras: Cameras, images: Tensor, pose: torc
             for start in range(0, len(cameras), batch):
                 ids = torch.arange(start, min(start + batch, len(cameras)))
                 viewmats = pose(cameras.viewmats[ids], ids)
-                render = render_views(model, viewmats, cameras.Ks[ids], cameras.width, cameras.height, backend, sh_degree)
+                render = render_views(model, viewmats, cameras.Ks[ids], cameras.width, cameras.height, backend,
+                                      sh_degree)
                 image = tone(render.raw_image, ids)
                 loss = loss_fn.value(image, images[ids]) * len(ids)
                 loss.backward()

@@ -45,7 +45,8 @@ def score_views(capture: Capture, folder: Path, lpips_model: Any) -> dict[str, A
                 per_view["lpips"].append(float(lpips_model(*as_batch)))
         gt_depth = capture.gt_depth(view["frame"])
         if gt_depth is not None:
-            per_view["depth_abs_rel"].append(abs_rel(np.load(folder / view["depth"]), resize(gt_depth, size, cv2.INTER_NEAREST)))
+            per_view["depth_abs_rel"].append(abs_rel(np.load(folder / view["depth"]),
+                                                     resize(gt_depth, size, cv2.INTER_NEAREST)))
     out: dict[str, Any] = {"per_view": per_view}
     for name in ("psnr", "ssim", "lpips", "depth_abs_rel"):
         values = [v for v in per_view[name] if v is not None]

@@ -23,13 +23,14 @@ class PointCloud:
     def __len__(self) -> int:
         return int(self.means.shape[0])
 
-    def subset(self, index: np.ndarray) -> "PointCloud":
+    def subset(self, index: np.ndarray) -> PointCloud:
         """The points selected by ``index`` (integer indices [M] or a mask [N]), every field alike."""
 
         def pick(arr: np.ndarray | None) -> np.ndarray | None:
             return None if arr is None else arr[index]
 
-        return PointCloud(self.means[index], self.colors[index], pick(self.normals), pick(self.plane_ids), pick(self.frame_ids))
+        return PointCloud(self.means[index], self.colors[index], pick(self.normals), pick(self.plane_ids),
+                          pick(self.frame_ids))
 
 
 @dataclass

@@ -1,4 +1,4 @@
-"""Plane-guided Gaussian initialization (LighthouseGS §3.2, PAPER_FACTS §1 step 6): Gaussians at
+"""Plane-guided Gaussian initialization (LighthouseGS §3.2, docs/paper.md §1 step 6): Gaussians at
 the scaffold points, sized from their nearest neighbours as in 3DGS, and flattened along the
 plane normal where a point lies on a plane."""
 

@@ -11,7 +11,8 @@ import numpy as np
 from lhgs.errors import CaptureError
 from lhgs.init.base import PointCloud
 
-_VERTEX = np.dtype([("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("nx", "<f4"), ("ny", "<f4"), ("nz", "<f4"), ("red", "u1"), ("green", "u1"), ("blue", "u1")])
+_VERTEX = np.dtype([("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("nx", "<f4"), ("ny", "<f4"), ("nz", "<f4"),
+                    ("red", "u1"), ("green", "u1"), ("blue", "u1")])
 _TYPES = {"<f4": "float", "|u1": "uchar"}  # numpy dtype string -> PLY type name
 _PROPERTIES = [f"property {_TYPES[_VERTEX[name].str]} {name}" for name in _VERTEX.names]
 

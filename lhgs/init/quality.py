@@ -63,7 +63,8 @@ def has_ground_truth(capture: Capture) -> bool:
     return capture.has_gt_poses and capture.has("depth_file_path")
 
 
-def init_quality(capture: Capture, result: InitResult, time_s: float | None = None, depth_gauge: bool = True) -> InitQuality:
+def init_quality(capture: Capture, result: InitResult, time_s: float | None = None,
+                 depth_gauge: bool = True) -> InitQuality:
     """Score ``result`` against the capture's true depth and poses (``has_ground_truth``)."""
     indices = capture.train_indices
     cloud = result.points
@@ -97,7 +98,8 @@ def init_quality(capture: Capture, result: InitResult, time_s: float | None = No
     return quality
 
 
-def true_frame_points(capture: Capture, means: np.ndarray, frame_ids: np.ndarray | None, est_c2w: np.ndarray | None) -> np.ndarray:
+def true_frame_points(capture: Capture, means: np.ndarray, frame_ids: np.ndarray | None,
+                      est_c2w: np.ndarray | None) -> np.ndarray:
     """[N, 3] points ``means`` [N, 3] carried into the true world frame (see the module docstring).
 
     est_c2w [F, 4, 4]: the init's own OpenCV camera-to-world poses, or None (device poses)."""

@@ -46,7 +46,8 @@ class RandomBox:
         rng = np.random.default_rng(self.seed)
         means = rng.uniform(low, high, size=(self.num_points, 3)).astype(np.float32)
         colors = rng.uniform(0.0, 1.0, size=(self.num_points, 3)).astype(np.float32)
-        stats = {"points": self.num_points, "box_min_m": low.tolist(), "box_max_m": high.tolist(), "margin_m": margin, "time_s": time.perf_counter() - start}
+        stats = {"points": self.num_points, "box_min_m": low.tolist(), "box_max_m": high.tolist(), "margin_m": margin,
+                 "time_s": time.perf_counter() - start}
         return InitResult(PointCloud(means, colors), None, stats)
 
     def box(self, capture: Capture) -> tuple[np.ndarray, np.ndarray, float]:

@@ -1,4 +1,4 @@
-"""Voxel downsampling of a point set to a target count (PAPER_FACTS §1 step 5)."""
+"""Voxel downsampling of a point set to a target count (docs/paper.md §1 step 5)."""
 
 from __future__ import annotations
 
@@ -51,7 +51,8 @@ def downsample_to_count(points: np.ndarray, target: int) -> tuple[np.ndarray, fl
 def _bounds(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Per-axis minimum [3] and maximum [3] of points [N, 3]: one strided pass per column is 10
     times faster than ``points.min(0)``'s row-by-row reduction, with the same values (both exact)."""
-    return np.array([col.min() for col in points.T], points.dtype), np.array([col.max() for col in points.T], points.dtype)
+    return (np.array([col.min() for col in points.T], points.dtype),
+            np.array([col.max() for col in points.T], points.dtype))
 
 
 def _keys(points: np.ndarray, origin: np.ndarray, voxel_m: float) -> np.ndarray:

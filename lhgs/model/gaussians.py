@@ -20,7 +20,7 @@ PARAM_NAMES = ("means", "quats", "scales", "opacities", "sh0", "shN")
 
 @dataclass(frozen=True)
 class OptimConfig:
-    """3DGS learning rates (PAPER_FACTS §7, gsplat's simple_trainer). Milestones are on the paper's
+    """3DGS learning rates (docs/paper.md §7.1, gsplat's simple_trainer). Milestones are on the paper's
     30k-step clock; the trainer maps them to the profile's length."""
 
     # Position lr at the start and end of an exponential decay over the whole run, times the
@@ -52,7 +52,7 @@ class PlainGaussians:
     def validate(self) -> None:
         pass
 
-    def build(self, start: GaussianParams, optim: OptimConfig, scene_scale: float) -> "GaussianModel":
+    def build(self, start: GaussianParams, optim: OptimConfig, scene_scale: float) -> GaussianModel:
         return GaussianModel.from_params(start, optim, scene_scale)
 
 
@@ -76,7 +76,7 @@ class GaussianModel:
         }
 
     @classmethod
-    def from_params(cls, init: GaussianParams, optim: OptimConfig, scene_scale: float) -> "GaussianModel":
+    def from_params(cls, init: GaussianParams, optim: OptimConfig, scene_scale: float) -> GaussianModel:
         raw = {
             "means": init.means,
             "quats": init.quats,
@@ -131,7 +131,8 @@ class GaussianModel:
         if "colors" in given:
             colors, degree = given["colors"], None
         elif cpu:
-            colors, degree = sh_colors(self.params["sh0"], self.params["shN"], sh_degree, means, camera_centres(viewmats)), None
+            colors, degree = (sh_colors(self.params["sh0"], self.params["shN"], sh_degree, means,
+                                        camera_centres(viewmats)), None)
         else:
             colors, degree = self.colors, sh_degree
         return [Renderables(slice(0, len(viewmats)), means, quats, scales, opacities, colors, degree)]

@@ -71,7 +71,8 @@ def write_gaussian_ply(path: str | Path, params: dict[str, Tensor]) -> None:
 def _check_shapes(path: str | Path, raw: dict[str, Tensor]) -> tuple[int, int]:
     n = raw["means"].shape[0]
     k = raw["shN"].shape[1] if raw["shN"].dim() == 3 else -1
-    expected = {"means": (n, 3), "quats": (n, 4), "scales": (n, 3), "opacities": (n,), "sh0": (n, 1, 3), "shN": (n, k, 3)}
+    expected = {"means": (n, 3), "quats": (n, 4), "scales": (n, 3), "opacities": (n,), "sh0": (n, 1, 3),
+                "shN": (n, k, 3)}
     for name, shape in expected.items():
         if tuple(raw[name].shape) != shape:
             raise ValueError(f"{path}: {name} has shape {tuple(raw[name].shape)}, expected {shape} (N={n}, K={k})")

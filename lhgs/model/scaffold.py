@@ -1,5 +1,5 @@
 """Scaffold-GS's anchors and their neural Gaussians (``model`` entry ``scaffold``; Lu et al.,
-CVPR 2024; PAPER_FACTS §7; `city-super/Scaffold-GS` `scene/gaussian_model.py`,
+CVPR 2024; docs/paper.md §7.2; `city-super/Scaffold-GS` `scene/gaussian_model.py`,
 `gaussian_renderer/__init__.py`, `arguments/__init__.py`).
 
 Anchors sit on a voxel grid of the initial points. Each holds a feature f (32), k = 10 offsets
@@ -69,7 +69,7 @@ class ScaffoldConfig:
                          "scaling_lr", "mlp_opacity_lr", "mlp_opacity_lr_final", "mlp_cov_lr", "mlp_cov_lr_final",
                          "mlp_color_lr", "mlp_color_lr_final")
 
-    def build(self, start: GaussianParams, optim: OptimConfig, scene_scale: float) -> "ScaffoldModel":
+    def build(self, start: GaussianParams, optim: OptimConfig, scene_scale: float) -> ScaffoldModel:
         points = start.means.detach().cpu().numpy().astype(np.float64)
         budget = max(1, len(points) // self.n_offsets) if self.match_point_budget else None
         anchors, size = voxel_anchors(points, self.voxel_size_m, budget)
@@ -191,7 +191,8 @@ class ScaffoldModel:
         cam = self.anchors @ viewmat[:3, :3].T + viewmat[:3, 3]  # [A, 3]
         z = cam[:, 2]
         uv = cam[:, :2] / z.clamp_min(1e-6)[:, None] * K.diagonal()[:2] + K[:2, 2]
-        inside = (uv[:, 0] > -0.5 * width) & (uv[:, 0] < 1.5 * width) & (uv[:, 1] > -0.5 * height) & (uv[:, 1] < 1.5 * height)
+        inside = ((uv[:, 0] > -0.5 * width) & (uv[:, 0] < 1.5 * width)
+                  & (uv[:, 1] > -0.5 * height) & (uv[:, 1] < 1.5 * height))
         return (z > 0.01) & inside
 
     def decode(self, camera_centre: Tensor, visible: Tensor | None = None) -> NeuralGaussians:
@@ -225,7 +226,8 @@ class ScaffoldModel:
         """One group per view, decoded from its camera centre; its meta carries the decoded
         ``neural`` Gaussians and the ``visible_anchors`` mask [A] (the anchor strategy's statistics)."""
         if replace:
-            raise ValueError(f"model scaffold decodes its Gaussians per view; it cannot render with {sorted(replace)} replaced")
+            raise ValueError(f"model scaffold decodes its Gaussians per view; "
+                             f"it cannot render with {sorted(replace)} replaced")
         centres = camera_centres(viewmats.detach())  # [C, 3]
         groups = []
         for c in range(len(viewmats)):

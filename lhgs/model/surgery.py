@@ -9,7 +9,7 @@ tensor in ``state`` whose first dimension is N) follow the same change.
 from __future__ import annotations
 
 import math
-from typing import Callable
+from collections.abc import Callable
 
 import torch
 from torch import Tensor

@@ -22,8 +22,8 @@ from torch import Tensor, nn
 
 from lhgs.config import require_positive
 from lhgs.registry import register
-from lhgs.train.decaying_adam import DecayingAdam
 from lhgs.render.covariance import quat_to_rotmat
+from lhgs.train.decaying_adam import DecayingAdam
 
 
 @register("pose", "residual")
@@ -50,10 +50,10 @@ class ResidualPose:
         not where the device poses are the true ones."""
         return not facts.poses_exact
 
-    def build(self, n_frames: int) -> "PoseResidual":
+    def build(self, n_frames: int) -> PoseResidual:
         return PoseResidual(n_frames, self.hold_first)
 
-    def optimizer(self, module: "PoseResidual", total_steps: int) -> DecayingAdam:
+    def optimizer(self, module: PoseResidual, total_steps: int) -> DecayingAdam:
         return DecayingAdam([
             {"params": [module.quats], "lr": self.rot_lr, "name": "pose_quats"},
             {"params": [module.trans], "lr": self.trans_lr, "name": "pose_trans"},
@@ -85,7 +85,8 @@ class PoseResidual(nn.Module):
         """Effective per-frame values (held frames at identity), for interpolation to other frames."""
         held = self.held[:, None]
         quats = torch.where(held, torch.tensor([1.0, 0.0, 0.0, 0.0]), self.quats.detach())
-        return {"quats": torch.nn.functional.normalize(quats, dim=-1), "trans": torch.where(held, 0.0, self.trans.detach())}
+        return {"quats": torch.nn.functional.normalize(quats, dim=-1),
+                "trans": torch.where(held, 0.0, self.trans.detach())}
 
     def set_rows(self, rows: dict[str, Tensor]) -> None:
         with torch.no_grad():

@@ -24,7 +24,7 @@ class Needs:
     prior_depth: bool = False  # ctx.priors.depth
     prior_normal: bool = False  # ctx.priors.normal
 
-    def __or__(self, other: "Needs") -> "Needs":
+    def __or__(self, other: Needs) -> Needs:
         return Needs(*(a or b for a, b in zip(
             (self.depth, self.normals, self.prior_depth, self.prior_normal),
             (other.depth, other.normals, other.prior_depth, other.prior_normal),

@@ -1,4 +1,4 @@
-"""GeoGaussian's coplanarity term (Li et al. ECCV 2024, PAPER_FACTS §7): each visible planar
+"""GeoGaussian's coplanarity term (Li et al. ECCV 2024, docs/paper.md §7.3): each visible planar
 Gaussian and its k planar neighbours should lie in one plane, its own.
 
     L_coplanar = mean_i var_{j in {i} + N(i)} (n_i . x_j)
@@ -16,8 +16,8 @@ import torch
 from torch import Tensor
 
 from lhgs.model.gaussians import GaussianModel
-from lhgs.regularizer.planar_neighbours import NeighbourhoodTerm
 from lhgs.registry import register
+from lhgs.regularizer.planar_neighbours import NeighbourhoodTerm
 
 
 @register("regularizer", "coplanarity")

@@ -1,4 +1,4 @@
-"""L_d2n: the rendered depth must lie in the plane of a normal (LighthouseGS Eq. 7, PAPER_FACTS §4).
+"""L_d2n: the rendered depth must lie in the plane of a normal (LighthouseGS Eq. 7, docs/paper.md §4).
 
 The rendered z-depth (metres) is back-projected through the pinhole intrinsics to
 camera-frame positions P (pixel centres at col + 0.5, row + 0.5), and
@@ -24,10 +24,16 @@ import torch
 from torch import Tensor
 
 from lhgs.config import require_non_negative
-from lhgs.regularizer.base import Needs
-from lhgs.regularizer.masks import (COVERAGE_ALPHA, covered, forward_differences, masked_mean, nonzero_vectors,
-                                    pair_masks)
 from lhgs.registry import register
+from lhgs.regularizer.base import Needs
+from lhgs.regularizer.masks import (
+    COVERAGE_ALPHA,
+    covered,
+    forward_differences,
+    masked_mean,
+    nonzero_vectors,
+    pair_masks,
+)
 from lhgs.train.context import StepContext
 
 

@@ -1,4 +1,4 @@
-"""DNGaussian's global-local depth normalization (Li et al., CVPR 2024; PAPER_FACTS §7) and its
+"""DNGaussian's global-local depth normalization (Li et al., CVPR 2024; docs/paper.md §7.4) and its
 margin L2, as pure functions of a rendered and a prior depth map.
 
 The maps are cut into non-overlapping square patches of ``size`` pixels (the remainder at the

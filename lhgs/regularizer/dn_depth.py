@@ -1,4 +1,4 @@
-"""DNGaussian's depth passes (Li et al., CVPR 2024; PAPER_FACTS §7): the step's views rendered
+"""DNGaussian's depth passes (Li et al., CVPR 2024; docs/paper.md §7.4): the step's views rendered
 again for depth, against the capture's monocular depth prior, by global-local normalization
 (``depth_patches``).
 
@@ -26,9 +26,9 @@ import torch
 from torch import Tensor
 
 from lhgs.config import require_non_negative, require_positive
+from lhgs.registry import register
 from lhgs.regularizer.base import Needs
 from lhgs.regularizer.depth_patches import edge_aware_smoothness, margin_l2, normalized_patches
-from lhgs.registry import register
 from lhgs.train.context import StepContext
 
 # The hard pass's fixed opacity (DNGaussian's render_for_depth).

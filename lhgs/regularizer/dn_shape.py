@@ -1,4 +1,4 @@
-"""DNGaussian's shape, scale and opacity regularizers (PAPER_FACTS §7), one weighted sum:
+"""DNGaussian's shape, scale and opacity regularizers (docs/paper.md §7.4), one weighted sum:
 
     shape   = mean_i max(s_i) / min(s_i)               (weight 1e-3)
     scale   = mean_i max(s_i)^2                        (metres^2, weight 1e-3)
@@ -17,8 +17,8 @@ import torch
 from torch import Tensor
 
 from lhgs.config import require_non_negative
-from lhgs.regularizer.base import Needs
 from lhgs.registry import register
+from lhgs.regularizer.base import Needs
 from lhgs.train.context import StepContext
 
 # The opacity that splits the binarization's two sides (DNGaussian).

@@ -1,4 +1,4 @@
-"""L_flat = ‖min(s1, s2, s3)‖₁ (NeuSG; PAPER_FACTS §4): every Gaussian is pushed towards a flat disc.
+"""L_flat = ‖min(s1, s2, s3)‖₁ (NeuSG; docs/paper.md §4): every Gaussian is pushed towards a flat disc.
 
 The mean over Gaussians of the smallest world-space scale (metres; scales are positive, so
 the L1 norm is the plain value). An empty model gives a graph-carrying 0.
@@ -12,8 +12,8 @@ from typing import ClassVar
 from torch import Tensor
 
 from lhgs.config import require_non_negative
-from lhgs.regularizer.base import Needs
 from lhgs.registry import register
+from lhgs.regularizer.base import Needs
 from lhgs.train.context import StepContext
 
 

@@ -1,4 +1,4 @@
-"""GeoGaussian's normal-consistency term (PAPER_FACTS §7): the normals of a visible planar
+"""GeoGaussian's normal-consistency term (docs/paper.md §7.3): the normals of a visible planar
 Gaussian and of its k planar neighbours should agree.
 
     L_normal = mean_i mean_{j in N(i)} (1 - |n_i . n_j|)
@@ -14,8 +14,8 @@ from dataclasses import dataclass
 from torch import Tensor
 
 from lhgs.model.gaussians import GaussianModel
-from lhgs.regularizer.planar_neighbours import NeighbourhoodTerm
 from lhgs.registry import register
+from lhgs.regularizer.planar_neighbours import NeighbourhoodTerm
 
 
 @register("regularizer", "normal_consistency")

@@ -1,4 +1,4 @@
-"""L_cos = 1 - cos(N̂, N): rendered normals against the monocular prior (PAPER_FACTS §4).
+"""L_cos = 1 - cos(N̂, N): rendered normals against the monocular prior (docs/paper.md §4).
 
 Averaged over the pixels where both are defined: the render covers the pixel (alpha above
 ``min_alpha``, see ``masks.COVERAGE_ALPHA``) and the prior has an estimate (non-zero). Both
@@ -12,9 +12,9 @@ from dataclasses import dataclass
 from torch import Tensor
 
 from lhgs.config import require_non_negative
+from lhgs.registry import register
 from lhgs.regularizer.base import Needs
 from lhgs.regularizer.masks import COVERAGE_ALPHA, covered, masked_mean, nonzero_vectors
-from lhgs.registry import register
 from lhgs.train.context import StepContext
 
 # Guards the cosine's denominator; real normals are unit length, far above it.

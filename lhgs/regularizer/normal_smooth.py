@@ -1,4 +1,4 @@
-"""L_smooth: total variation of the rendered normal map (LighthouseGS §3.2, PAPER_FACTS §4).
+"""L_smooth: total variation of the rendered normal map (LighthouseGS §3.2, docs/paper.md §4).
 
 L_smooth = mean_x |N̂(x+1, y) - N̂(x, y)|₁ + mean_y |N̂(x, y+1) - N̂(x, y)|₁, each absolute
 difference summed over the 3 channels. The paper's (1/L)·Σ_pixels (|∇x N̂| + |∇y N̂|) with
@@ -16,9 +16,9 @@ from dataclasses import dataclass
 from torch import Tensor
 
 from lhgs.config import require_non_negative
+from lhgs.registry import register
 from lhgs.regularizer.base import Needs
 from lhgs.regularizer.masks import COVERAGE_ALPHA, covered, forward_differences, masked_mean, pair_masks
-from lhgs.registry import register
 from lhgs.train.context import StepContext
 
 

@@ -1,4 +1,4 @@
-"""The photometric term L_color = (1 - λ)·L1 + λ·(1 - SSIM) (3DGS; PAPER_FACTS §4, λ = 0.2).
+"""The photometric term L_color = (1 - λ)·L1 + λ·(1 - SSIM) (3DGS; docs/paper.md §4, λ = 0.2).
 
 It compares the tone-corrected render with the captured image. SSIM is kornia's
 (``kornia.metrics.ssim``: 11-tap Gaussian window, σ = 1.5, reflect padding, c1 = 0.01²,
@@ -16,8 +16,8 @@ from torch import Tensor
 
 from lhgs.config import require_non_negative
 from lhgs.eval.ssim import ssim_map
-from lhgs.regularizer.base import Needs
 from lhgs.registry import register
+from lhgs.regularizer.base import Needs
 from lhgs.train.context import StepContext
 
 SSIM_EPS = 1e-12  # kornia's denominator term, kept so both give the same value

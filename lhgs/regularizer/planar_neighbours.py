@@ -52,7 +52,8 @@ def planar_neighbours(ctx: StepContext, k: int, max_normal_gap: float) -> tuple[
     return centres, table
 
 
-def _build(means: Tensor, normals: Tensor, planar: Tensor | None, k: int, max_normal_gap: float) -> tuple[Tensor, Tensor]:
+def _build(means: Tensor, normals: Tensor, planar: Tensor | None, k: int,
+           max_normal_gap: float) -> tuple[Tensor, Tensor]:
     empty = torch.zeros(0, dtype=torch.long), torch.zeros((0, k), dtype=torch.long)
     if planar is None or int(planar.sum()) <= k:
         return empty

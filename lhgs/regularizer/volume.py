@@ -12,8 +12,8 @@ from torch import Tensor
 
 from lhgs.config import require_non_negative
 from lhgs.model.scaffold import volume_regularizer
-from lhgs.regularizer.base import Needs
 from lhgs.registry import register
+from lhgs.regularizer.base import Needs
 from lhgs.train.context import StepContext
 
 

@@ -132,11 +132,14 @@ def _project_torch(
     """The torch projection (the twin of the compiled one; also differentiable in ``Ks``)."""
     means_c, covars_c = world_to_camera(means, covariance_3d(rotmats, scales), viewmats)
     if camera_model == "pinhole":
-        return project_pinhole(means_c, covars_c, opacities, Ks, width, height, near_plane, far_plane, eps2d, antialiased)
-    return equirect.project_equirect(means_c, covars_c, opacities, width, height, near_plane, far_plane, eps2d, antialiased)
+        return project_pinhole(means_c, covars_c, opacities, Ks, width, height, near_plane, far_plane, eps2d,
+                               antialiased)
+    return equirect.project_equirect(means_c, covars_c, opacities, width, height, near_plane, far_plane, eps2d,
+                                     antialiased)
 
 
-def _bin_tiles(backend: str, proj: Projected, tile_width: int, tile_height: int) -> tuple[Tensor, Tensor, Tensor, Tensor]:
+def _bin_tiles(backend: str, proj: Projected, tile_width: int,
+               tile_height: int) -> tuple[Tensor, Tensor, Tensor, Tensor]:
     """(tiles_per_gauss, isect_ids, flatten_ids, isect_offsets): compiled for backend "cpu", else torch."""
     if backend == "cpu":
         return isect_tiles_cpu(proj.means2d, proj.radii, proj.depths, TILE_SIZE, tile_width, tile_height)

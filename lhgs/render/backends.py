@@ -8,7 +8,7 @@ CUDA tensors and the CPU kernel otherwise.
 from __future__ import annotations
 
 import importlib
-from typing import Callable
+from collections.abc import Callable
 
 import torch
 

@@ -70,7 +70,8 @@ def _contiguous(dtype: torch.dtype, *tensors: Tensor) -> tuple[Tensor, ...]:
     return tuple(t.detach().to(dtype).contiguous() for t in tensors)
 
 
-def _check_inputs(means: Tensor, quats: Tensor, scales: Tensor, opacities: Tensor, viewmats: Tensor, Ks: Tensor) -> None:
+def _check_inputs(means: Tensor, quats: Tensor, scales: Tensor, opacities: Tensor, viewmats: Tensor,
+                  Ks: Tensor) -> None:
     """Shape, dtype and device checks with messages that name the argument and its value."""
     if means.dim() != 2 or means.shape[1] != 3:
         raise ValueError(f"project_pinhole_cpu: means must be [N, 3], got shape {tuple(means.shape)}")

@@ -38,7 +38,8 @@ SEAM_COPIES = 3
 
 def check_panorama_size(width: int, height: int) -> None:
     if width != 2 * height:
-        raise RenderInputError("width", f"{width} with height {height}: equirect panoramas must be 2:1 (width = 2 height)")
+        raise RenderInputError("width",
+                               f"{width} with height {height}: equirect panoramas must be 2:1 (width = 2 height)")
 
 
 def project_equirect(

@@ -26,7 +26,7 @@ class FeatureLayout:
     depth: str | None  # None, "D" (accumulated) or "ED" (expected)
 
     @staticmethod
-    def of(render_mode: str, n_color: int, with_normals: bool) -> "FeatureLayout":
+    def of(render_mode: str, n_color: int, with_normals: bool) -> FeatureLayout:
         depth = render_mode.split("+")[-1] if "D" in render_mode else None
         return FeatureLayout(n_color if "RGB" in render_mode else 0, with_normals, depth)
 

@@ -161,7 +161,8 @@ class _CameraNormals(torch.autograd.Function):
     @staticmethod
     def backward(ctx, v_out):
         quats, scales, means, viewmats = ctx.saved_tensors
-        q, s, m, rotations, centres, v = _arrays(quats, scales, means, viewmats[:, :3, :3], camera_centres(viewmats), v_out)
+        q, s, m, rotations, centres, v = _arrays(quats, scales, means, viewmats[:, :3, :3], camera_centres(viewmats),
+                                                 v_out)
         v_quats = v_viewmats = None
         if ctx.needs_input_grad[0]:
             v_quats = np.empty_like(q)

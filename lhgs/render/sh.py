@@ -65,7 +65,8 @@ def sh_to_rgb(
     """View-dependent colours [C, N, 3]: clamp_min(SH(d) + 0.5, 0) as gsplat does."""
     n_bases = (degree + 1) ** 2
     if coeffs.shape[-2] < n_bases:
-        raise ValueError(f"colors: {coeffs.shape[-2]} SH coefficients per Gaussian, sh_degree = {degree} needs {n_bases}")
+        raise ValueError(f"colors: {coeffs.shape[-2]} SH coefficients per Gaussian, "
+                         f"sh_degree = {degree} needs {n_bases}")
     dirs = F.normalize(means[None, :, :] - cam_centres[:, None, :], dim=-1)  # [C, N, 3]
     bases = sh_bases(degree, dirs)  # [C, N, n_bases]
     rgb = (bases[..., None] * coeffs[..., :n_bases, :]).sum(dim=-2)

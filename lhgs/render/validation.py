@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import torch
 from torch import Tensor
@@ -55,12 +55,14 @@ def check_colors(colors: Tensor, n_gaussians: int, n_cameras: int, sh_degree: in
     layouts = (("N", "D"), ("C", "N", "D")) if sh_degree is None else (("N", "K", 3), ("C", "N", "K", 3))
     if not isinstance(colors, Tensor) or colors.dim() not in (per_camera + 1, per_camera + 2):
         got = tuple(colors.shape) if isinstance(colors, Tensor) else type(colors).__name__
-        raise RenderInputError("colors", f"{got} matches neither [{', '.join(layouts[0])}] nor [{', '.join(layouts[1])}]")
+        raise RenderInputError("colors",
+                               f"{got} matches neither [{', '.join(layouts[0])}] nor [{', '.join(layouts[1])}]")
     layout = layouts[colors.dim() - per_camera - 1]
     expected = [{"N": n_gaussians, "C": n_cameras}.get(e, e) if isinstance(e, str) else e for e in layout]
     check_shape("colors", colors, expected)
     if sh_degree is not None and colors.shape[-2] < (sh_degree + 1) ** 2:
-        raise RenderInputError("colors", f"{colors.shape[-2]} SH coefficients, sh_degree = {sh_degree} needs {(sh_degree + 1) ** 2}")
+        raise RenderInputError("colors", f"{colors.shape[-2]} SH coefficients, "
+                                         f"sh_degree = {sh_degree} needs {(sh_degree + 1) ** 2}")
 
 
 def check_inputs(

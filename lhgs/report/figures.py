@@ -22,10 +22,12 @@ def curves(rows: list[Row]) -> dict[str, dict[str, pd.DataFrame]]:
     return out
 
 
-def averaged(panels: dict[str, dict[str, pd.DataFrame]], metric: str = "psnr", points: int = 50) -> dict[str, pd.DataFrame]:
+def averaged(panels: dict[str, dict[str, pd.DataFrame]], metric: str = "psnr",
+             points: int = 50) -> dict[str, pd.DataFrame]:
     """label -> the scenes' mean curve on a common time grid, up to the time every scene's run
     reached (a label missing on some scene is left out)."""
-    labels = [lab for lab in dict.fromkeys(l for c in panels.values() for l in c) if all(lab in c for c in panels.values())]
+    labels = [lab for lab in dict.fromkeys(name for c in panels.values() for name in c)
+              if all(lab in c for c in panels.values())]
     out = {}
     for label in labels:
         frames = [panels[s][label].dropna(subset=[metric]) for s in panels]
@@ -55,7 +57,7 @@ def time_to_reach(frame: pd.DataFrame, level: float, metric: str = "psnr") -> fl
 def time_to_levels(panels: dict[str, dict[str, pd.DataFrame]], levels: list[float]) -> pd.DataFrame:
     """Rows (labels) by PSNR levels: the mean over scenes of the seconds to reach each level (NaN
     where some scene's run never reaches it)."""
-    labels = list(dict.fromkeys(l for c in panels.values() for l in c))
+    labels = list(dict.fromkeys(name for c in panels.values() for name in c))
     table = pd.DataFrame(index=labels, columns=[f"{lv:g} dB" for lv in levels], dtype=float)
     for label in labels:
         for lv in levels:
@@ -66,7 +68,8 @@ def time_to_levels(panels: dict[str, dict[str, pd.DataFrame]], levels: list[floa
 
 def default_levels(panels: dict[str, dict[str, pd.DataFrame]], metric: str = "psnr") -> list[float]:
     """Whole-dB levels from 4 dB under the lowest final value up to it: every row reaches some."""
-    finals = [float(c[metric].dropna().iloc[-1]) for p in panels.values() for c in p.values() if c[metric].notna().any()]
+    finals = [float(c[metric].dropna().iloc[-1]) for p in panels.values() for c in p.values()
+              if c[metric].notna().any()]
     if not finals:
         return []
     top = np.floor(min(finals))

@@ -57,7 +57,8 @@ def write_report(rows: list[Row], out: str | Path, study: str, paper: str | None
         theirs = (theirs[0].loc[[label for label in theirs[0].index if label in ours]], theirs[1])
     caption = f"{study}: " + "{}" + (f"; paper: {theirs[1]}" if theirs else "")
     shown = ("psnr", "ssim", "lpips")
-    for name, suffix, when in (("table.tex", "_ttr", "after test-time refinement"), ("table_before_ttr.tex", "", "before test-time refinement")):
+    for name, suffix, when in (("table.tex", "_ttr", "after test-time refinement"),
+                               ("table_before_ttr.tex", "", "before test-time refinement")):
         tex = paper_table({m: tables[m + suffix] for m in shown}, {m: ranks[m + suffix] for m in shown},
                           caption.format(when), f"tab:{study}{suffix}",
                           theirs[0] if theirs and suffix else None, reused)
@@ -79,8 +80,8 @@ def write_report(rows: list[Row], out: str | Path, study: str, paper: str | None
                   "(the reasons are in `tidy.csv`'s source_run_id and the sweep's `sweep.json`).", ""]
     if panels:
         lines += ["## Error against run time", "", "![error against run time](error_vs_time.png)", "",
-                  "Seconds of training to first reach each test PSNR (mean over scenes; - : some scene never does):", "",
-                  reach_text]
+                  "Seconds of training to first reach each test PSNR (mean over scenes; - : some scene never does):",
+                  "", reach_text]
     lines += ["## Files", "", "- `tidy.csv`; per metric `METRIC.csv`, `METRIC_std.csv` and `METRIC.md`: "
               + ", ".join(TABLE_METRICS),
               "- `table.tex` (after refinement) and `table_before_ttr.tex`: booktabs, `\\best` / `\\second` / "

@@ -1,4 +1,4 @@
-"""A run directory that describes itself (STYLE.md): what ran, on what, how it went, and
+"""A run directory that describes itself: what ran, on what, how it went, and
 whether it finished.
 
 Layout under the run's folder::
@@ -24,7 +24,7 @@ from __future__ import annotations
 import hashlib
 import json
 from dataclasses import dataclass
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
@@ -42,7 +42,7 @@ def config_id(resolved: dict[str, Any]) -> str:
 
 
 def _utc_now() -> str:
-    return datetime.now(timezone.utc).isoformat(timespec="seconds")
+    return datetime.now(UTC).isoformat(timespec="seconds")
 
 
 @dataclass(frozen=True)
@@ -65,7 +65,7 @@ class RunPaths:
     traceback: Path
 
     @classmethod
-    def under(cls, root: Path) -> "RunPaths":
+    def under(cls, root: Path) -> RunPaths:
         return cls(
             root=root, config=root / "config.json", overrides=root / "overrides.json",
             environment=root / "environment.json", log=root / "log.txt", steps=root / "steps.csv",
@@ -84,7 +84,7 @@ class RunDir:
         self._headers: dict[Path, list[str]] = {}
 
     @classmethod
-    def create(cls, path: str | Path) -> "RunDir":
+    def create(cls, path: str | Path) -> RunDir:
         """Open ``path`` as a run directory, creating it and its parents if needed."""
         Path(path).mkdir(parents=True, exist_ok=True)
         return cls(path)

@@ -11,8 +11,8 @@ import json
 import math
 import shutil
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 import cv2
 import numpy as np
@@ -92,7 +92,8 @@ def cases(rooms: Rooms) -> list[Case]:
                 return judge(results)
             ok, text = _finite_run(results)
             trained = ok and results["psnr"] > TRAINED_DB
-            return Observation(f"run completed: {text}" + ("" if trained else f" (not above {TRAINED_DB} dB: nothing trained)"),
+            return Observation(f"run completed: {text}"
+                               + ("" if trained else f" (not above {TRAINED_DB} dB: nothing trained)"),
                                results.get("psnr"), trained)
 
         return Case(name, module, expected, "test PSNR (dB)", check)
@@ -115,7 +116,7 @@ def cases(rooms: Rooms) -> list[Case]:
         def make() -> Path:
             cap = rooms.copy(f"priors_{kind}")
             meta = json.loads((cap / "transforms.json").read_text())
-            for i, f in enumerate(meta["frames"][:3]):
+            for f in meta["frames"][:3]:
                 path = cap / f["prior_depth_file_path"]
                 prior = np.load(path)
                 value = {"zero": 0.0, "negative": -1.0, "huge": 1e30}[kind]
@@ -131,7 +132,8 @@ def cases(rooms: Rooms) -> list[Case]:
         run_case("drift 10 times the default", "pose", "finite run, pose errors scored",
                  lambda: rooms.capture("drift10", drift_factor=10.0)),
         run_case("depth priors with zeros", "init", "finite run (invalid prior pixels skipped)", priors("zero")),
-        run_case("depth priors with negative values", "init", "finite run (invalid prior pixels skipped)", priors("negative")),
+        run_case("depth priors with negative values", "init", "finite run (invalid prior pixels skipped)",
+                 priors("negative")),
         run_case("depth priors of 1e30", "init", "finite run (the outlier pixels rejected)", priors("huge")),
         run_case("learning rate 1000 times the default", "training",
                  "finite throughout (Adam bounds each step by its lr, exp and sigmoid saturate): a collapsed but "
@@ -141,10 +143,10 @@ def cases(rooms: Rooms) -> list[Case]:
         Case("a learning rate of 1e30 on the scales", "training", "the NaN guard stops the run naming step and tensor",
              "step stopped at", lambda: _lr_guard(rooms)),
         run_case("every Gaussian pruned", "strategy", "a defined outcome: all_pruned, black renders scored",
-                 lambda: rooms.capture("base"), method="3dgs", extra=["strategy.prune_opa=0.49", "gaussians.opacity=0.02"],
-                 judge=_all_pruned),
-        run_case("a test view that sees nothing", "eval", "the empty render scored, finite", lambda: _blind_test_view(rooms),
-                 method="3dgs", judge=_blind),
+                 lambda: rooms.capture("base"), method="3dgs",
+                 extra=["strategy.prune_opa=0.49", "gaussians.opacity=0.02"], judge=_all_pruned),
+        run_case("a test view that sees nothing", "eval", "the empty render scored, finite",
+                 lambda: _blind_test_view(rooms), method="3dgs", judge=_blind),
     ]
 
 
@@ -178,7 +180,8 @@ def _collapsed(results: dict) -> Observation:
 
 
 def _all_pruned(results: dict) -> Observation:
-    ok = results.get("all_pruned") is True and results.get("n_gaussians") == 0 and math.isfinite(results.get("psnr", math.nan))
+    ok = (results.get("all_pruned") is True and results.get("n_gaussians") == 0
+          and math.isfinite(results.get("psnr", math.nan)))
     return Observation(f"all_pruned {results.get('all_pruned')}, {results.get('n_gaussians')} Gaussians, "
                        f"psnr {results.get('psnr'):.2f} (black renders)", results.get("psnr"), ok)
 

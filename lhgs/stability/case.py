@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import traceback
-from pathlib import Path
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
+from pathlib import Path
 
 
 @dataclass(frozen=True)
@@ -28,4 +28,5 @@ class Case:
             return self.check()
         except Exception as err:  # an unplanned exception is a failed case, reported as such
             last = traceback.extract_tb(err.__traceback__)[-1]
-            return Observation(f"unexpected {type(err).__name__}: {err} ({Path(last.filename).name}:{last.lineno})", None, False)
+            return Observation(f"unexpected {type(err).__name__}: {err} ({Path(last.filename).name}:{last.lineno})",
+                               None, False)

@@ -44,8 +44,8 @@ def write_tables(table: pd.DataFrame, out: str | Path) -> Path:
              "| " + " | ".join(COLUMNS) + " |", "|" + "---|" * len(COLUMNS)]
     for _, row in table.iterrows():
         worst = "-" if row["worst"] is None or pd.isna(row["worst"]) else f"{row['worst']:.3g}"
-        cells = [str(row["case"]), row["module"], row["expected"], str(row["observed"]).replace("|", "/"), row["figure"],
-                 worst, "pass" if row["pass"] else "**FAIL**"]
+        cells = [str(row["case"]), row["module"], row["expected"], str(row["observed"]).replace("|", "/"),
+                 row["figure"], worst, "pass" if row["pass"] else "**FAIL**"]
         lines.append("| " + " | ".join(cells) + " |")
     write_text_atomic(out / "stability.md", "\n".join(lines) + "\n")
     return out / "stability.md"

@@ -21,8 +21,8 @@ def _grazing() -> Observation:
     kept = np.cos(angles) > 0.05
     err = float(np.max(np.abs(depth[kept] - 2.0) / 2.0))
     ok = err < 1e-12 and bool(np.all(np.isnan(depth[~kept])))
-    return Observation(f"exact depth within {err:.1e} at up to 85 deg; NaN (skipped) at {int((~kept).sum())} grazing rays",
-                       err, ok)
+    return Observation(f"exact depth within {err:.1e} at up to 85 deg; "
+                       f"NaN (skipped) at {int((~kept).sum())} grazing rays", err, ok)
 
 
 def _fit_constant() -> Observation:
@@ -110,12 +110,14 @@ def cases() -> list[Case]:
     return [
         Case("ray-plane intersection at grazing angles", "geometry", "exact where |cos| > 0.05, skipped (NaN) beyond",
              "relative depth error", _grazing),
-        Case("depth fit on constant depth", "geometry", "singular detected; shift-only fallback exact", "shift error", _fit_constant),
+        Case("depth fit on constant depth", "geometry", "singular detected; shift-only fallback exact", "shift error",
+             _fit_constant),
         Case("depth fit on two pixels", "geometry", "exact scale and shift", "relative error", _fit_two_pixels),
         Case("depth fit with 50 % outliers", "geometry", "L1 fit within 5 %", "relative error", _fit_outliers),
-        Case("spherical SfM with zero radius (pure rotation)", "init", "a clear InitError", "fitted radius (m)", _pure_rotation),
+        Case("spherical SfM with zero radius (pure rotation)", "init", "a clear InitError", "fitted radius (m)",
+             _pure_rotation),
         Case("plane segmentation of a scene with no planes", "init", "no segment holds 20 % of the pixels",
              "largest segment share", _no_planes),
-        Case("inverse-depth prior whose affine map crosses zero", "data", "masked pixels, exact elsewhere", "depth error (m)",
-             _inverse_crossing),
+        Case("inverse-depth prior whose affine map crosses zero", "data", "masked pixels, exact elsewhere",
+             "depth error (m)", _inverse_crossing),
     ]

@@ -17,7 +17,8 @@ def _scene(n: int = 20, seed: int = 7) -> dict[str, Tensor]:
     g = torch.Generator().manual_seed(seed)
     means = (torch.rand(n, 3, generator=g) * 2 - 1) * 0.5
     means[:, 2] = 1.0 + 2.0 * torch.rand(n, generator=g)
-    return {"means": means, "quats": torch.randn(n, 4, generator=g), "scales": 0.02 + 0.28 * torch.rand(n, 3, generator=g),
+    return {"means": means, "quats": torch.randn(n, 4, generator=g),
+            "scales": 0.02 + 0.28 * torch.rand(n, 3, generator=g),
             "opacities": 0.1 + 0.85 * torch.rand(n, generator=g), "colors": torch.rand(n, 3, generator=g)}
 
 
@@ -39,7 +40,8 @@ def _compare(scene: dict[str, Tensor], sh_degree: int | None = None, size=(W, H)
     out = {}
     for backend in ("cpu", "torch"):
         image, alphas, grads = _render(scene, backend, sh_degree, size)
-        finite = bool(torch.isfinite(image).all() and torch.isfinite(alphas).all() and all(torch.isfinite(g).all() for g in grads))
+        finite = bool(torch.isfinite(image).all() and torch.isfinite(alphas).all()
+                      and all(torch.isfinite(g).all() for g in grads))
         if not finite:
             return Observation(f"non-finite output or gradient on {backend}", None, False)
         out[backend] = (image, alphas, max((float(g.norm()) for g in grads), default=0.0))
@@ -98,22 +100,25 @@ def cases() -> list[Case]:
 
     return [
         case("scale ratio 1e-6", "finite; backends agree", lambda: _with(scales=_scale_ratio)),
-        case("scales 1e-8", "finite; backends agree", lambda: _with(scales=lambda s: torch.full_like(s["scales"], 1e-8))),
+        case("scales 1e-8", "finite; backends agree",
+             lambda: _with(scales=lambda s: torch.full_like(s["scales"], 1e-8))),
         case("scales 1e3", "finite, every pixel covered; backends agree",
              lambda: _with(scales=lambda s: torch.full_like(s["scales"], 1e3)),
              extra=lambda out: bool((out["cpu"][1] > 0.99).all())),
         case("Gaussians straddling the near plane", "finite; backends agree", lambda: _with(means=_straddle)),
         case("camera inside a Gaussian", "finite; backends agree",
-             lambda: _with(means=_inside, scales=lambda s: torch.where(torch.arange(len(s["scales"]))[:, None] < 3, 2.0, s["scales"]))),
+             lambda: _with(means=_inside, scales=lambda s: torch.where(torch.arange(len(s["scales"]))[:, None] < 3,
+                                                                       2.0, s["scales"]))),
         case("opacity logits +-50", "finite; backends agree",
-             lambda: _with(opacities=lambda s: torch.sigmoid(torch.where(torch.arange(len(s["opacities"])) % 2 == 0, 50.0, -50.0)))),
+             lambda: _with(opacities=lambda s: torch.sigmoid(
+                 torch.where(torch.arange(len(s["opacities"])) % 2 == 0, 50.0, -50.0)))),
         case("200k overlapping splats in one tile", "finite; backends agree", _one_tile, size=(16, 16)),
         case("SH coefficients of 1e4", "finite (colours clamped at 0); backends agree", _huge_sh, sh_degree=3),
         case("exponent overflow in the Gaussian weight", "finite (the weight underflows to 0); backends agree",
              lambda: _with(scales=lambda s: torch.full_like(s["scales"], 1e-20),
                            means=lambda s: s["means"] * torch.tensor([1.0, 1.0, 1.0]) + torch.tensor([0.3, 0.0, 0.0]))),
-        Case("zero-norm quaternions", "renderer", "finite outputs and gradients, or a clear error naming the tensor", "-",
-             _zero_quats),
+        Case("zero-norm quaternions", "renderer", "finite outputs and gradients, or a clear error naming the tensor",
+             "-", _zero_quats),
     ]
 
 
@@ -129,4 +134,5 @@ def _zero_quats() -> Observation:
         return Observation(f"RenderInputError: {err}", None, ok)
     image, _, grads = _render(s, "cpu")
     finite = bool(torch.isfinite(image).all() and all(torch.isfinite(g).all() for g in grads))
-    return Observation("rendered: outputs and gradients finite" if finite else "non-finite output or gradient", None, finite)
+    return Observation("rendered: outputs and gradients finite" if finite else "non-finite output or gradient", None,
+                       finite)

@@ -85,7 +85,8 @@ class ADC:
         if self.refine_stop < self.refine_start:
             raise ValueError(f"refine_stop = {self.refine_stop}: must be >= refine_start = {self.refine_start}")
         if self.prune_opa >= 0.5:
-            raise ValueError(f"prune_opa = {self.prune_opa}: must be < 0.5 (the reset value 2 x prune_opa is an opacity)")
+            raise ValueError(f"prune_opa = {self.prune_opa}: must be < 0.5 "
+                             "(the reset value 2 x prune_opa is an opacity)")
 
     # Hooks ---------------------------------------------------------------------------------
     def initialize_state(self, scene_scale: float) -> dict[str, Any]:

@@ -1,5 +1,5 @@
 """The ``geometric`` strategy: ADC with GeoGaussian's geometry-consistent densification
-(Li et al., ECCV 2024; PAPER_FACTS §7).
+(Li et al., ECCV 2024; docs/paper.md §7.3).
 
 A clone of a planar Gaussian (``state["planar"]``, set from the init and kept in step by the
 surgery) is placed in its parent's tangent plane instead of on the parent: offset by a draw of

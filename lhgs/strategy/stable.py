@@ -1,4 +1,4 @@
-"""The ``stable`` strategy: ADC plus LighthouseGS's stable pruning (PAPER_FACTS §2).
+"""The ``stable`` strategy: ADC plus LighthouseGS's stable pruning (docs/paper.md §2).
 
 Among the *oversized* pruning candidates that lie in the image-overlap region, those with
 opacity > ``keep_opacity`` are kept; low-opacity pruning and all growth are ADC's. The paper

@@ -52,6 +52,8 @@ def capture_facts(capture) -> SceneFacts:
                      for e in exposures)
     else:
         varies = True  # unrecorded: a phone's auto-exposure may have changed it
-    exact = bool(frames) and all(f.gt_c2w_gl is not None and np.allclose(f.c2w_gl, f.gt_c2w_gl, atol=1e-9) for f in frames)
+    exact = bool(frames) and all(f.gt_c2w_gl is not None and np.allclose(f.c2w_gl, f.gt_c2w_gl, atol=1e-9)
+                                 for f in frames)
     return SceneFacts(exposure_varies=varies, poses_exact=exact,
-                      prior_depth=capture.has("prior_depth_file_path"), prior_normal=capture.has("prior_normal_file_path"))
+                      prior_depth=capture.has("prior_depth_file_path"),
+                      prior_normal=capture.has("prior_normal_file_path"))

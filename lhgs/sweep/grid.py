@@ -1,5 +1,5 @@
 """Grid files: a base config, a crossed ``grid`` of dotted keys, named ``variant`` rows, the
-scenes and the seeds (``../shared/STYLE.md``). Rows keep file order: variants in file order,
+scenes and the seeds (docs/decisions.md, "Grid files"). Rows keep file order: variants in file order,
 each crossed with the grid in key order, each on every scene and seed.
 
     name = "paper_modules"            # the study's name (default: the file's stem)
@@ -95,7 +95,8 @@ def load_grid(path: str | Path) -> Grid:
     if not seeds or not all(isinstance(s, int) and not isinstance(s, bool) for s in seeds):
         raise ConfigError(src, "seeds", f"expected a non-empty list of integers, got {seeds!r}")
     base = flatten(_typed(src, "base", data.get("base", {}), dict))
-    rows = _rows(src, base, _typed(src, "grid", data.get("grid", {}), dict), _typed(src, "variant", data.get("variant", []), list))
+    rows = _rows(src, base, _typed(src, "grid", data.get("grid", {}), dict),
+                 _typed(src, "variant", data.get("variant", []), list))
     scenes = [_scene(src, path.parent, i, s) for i, s in enumerate(_typed(src, "scene", data.get("scene", []), list))]
     if not scenes:
         raise ConfigError(src, "scene", "no scenes: add [[scene]] tables (room = NAME or capture = PATH)")
@@ -119,7 +120,8 @@ def flatten(table: dict[str, Any], prefix: str = "") -> dict[str, Any]:
     return out
 
 
-def _rows(src: str, base: dict[str, Any], grid: dict[str, Any], variants: list[Any]) -> list[tuple[str, str, tuple[str, ...]]]:
+def _rows(src: str, base: dict[str, Any], grid: dict[str, Any],
+          variants: list[Any]) -> list[tuple[str, str, tuple[str, ...]]]:
     axes = []
     for key, values in flatten(grid).items():
         if not isinstance(values, list) or not values:

@@ -107,7 +107,8 @@ def effective_config(cfg: TrainConfig, facts: SceneFacts) -> tuple[TrainConfig, 
         check = getattr(term, "has_effect", None)
         if missing or not term.weight or (check is not None and not check(facts)):
             terms.pop(name)
-            why = f"the scene has no {' or '.join(missing)} prior" if missing else "weight 0" if not term.weight else "no effect"
+            why = (f"the scene has no {' or '.join(missing)} prior" if missing
+                   else "weight 0" if not term.weight else "no effect")
             if term.weight:  # a weight-0 term is off in every scene: not a difference to explain
                 reasons.append(f"regularizer {name}: {why}")
     if len(terms) != len(cfg.regularizer):

@@ -13,9 +13,9 @@ and each keeps its own index in its ``OUT``.
 from __future__ import annotations
 
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterator
 
 from lhgs import numerics
 from lhgs.errors import ConfigError

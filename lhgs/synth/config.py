@@ -179,12 +179,13 @@ class SynthConfig:
             part.validate()
 
     @classmethod
-    def ideal(cls, **overrides) -> "SynthConfig":
+    def ideal(cls, **overrides) -> SynthConfig:
         """All camera effects off: exact priors, no drift, constant unit exposure."""
         cfg = cls(
             exposure=ExposureConfig(strength=0.0, wb_walk_per_sqrt_s=0.0),
             drift=DriftConfig(translation_m_per_s=0.0, rotation_deg_per_s=0.0),
-            depth_prior=DepthPriorConfig(scale_range=(1.0, 1.0), shift_range=(0.0, 0.0), inverse_shift_range=(0.0, 0.0), lowfreq_rel=0.0, object_offset_m=0.0, noise_rel=0.0, edge_blur_sigma_frac=0.0),
+            depth_prior=DepthPriorConfig(scale_range=(1.0, 1.0), shift_range=(0.0, 0.0), inverse_shift_range=(0.0, 0.0),
+                                         lowfreq_rel=0.0, object_offset_m=0.0, noise_rel=0.0, edge_blur_sigma_frac=0.0),
             normal_prior=NormalPriorConfig(noise_deg=0.0, blur_sigma_frac=0.0, noise_corr_sigma_frac=0.0),
         )
         return dataclasses.replace(cfg, **overrides)

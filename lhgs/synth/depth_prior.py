@@ -57,7 +57,8 @@ def low_frequency_wave(params: DepthPriorParams, height: int, width: int, amplit
     return (amplitude / N_WAVES) * field
 
 
-def make_depth_prior(depth_m: np.ndarray, object_id: np.ndarray, params: DepthPriorParams, cfg: DepthPriorConfig, rng: np.random.Generator) -> np.ndarray:
+def make_depth_prior(depth_m: np.ndarray, object_id: np.ndarray, params: DepthPriorParams, cfg: DepthPriorConfig,
+                     rng: np.random.Generator) -> np.ndarray:
     """True z-depth [H, W] (metres) and object ids [H, W] -> prior [H, W] float32 in ``cfg.space``."""
     H, W = depth_m.shape
     distorted = depth_m * (1.0 + low_frequency_wave(params, H, W, cfg.lowfreq_rel))

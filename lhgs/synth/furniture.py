@@ -51,7 +51,8 @@ def on_wall(size: Vec3, wall: str, u: tuple[float, float], v: tuple[float, float
     return (lo[0], lo[1], lo[2]), (hi[0], hi[1], hi[2])
 
 
-def window(size: Vec3, wall: str, u: tuple[float, float], v: tuple[float, float], radiance: Vec3) -> tuple[Quad, AreaLight]:
+def window(size: Vec3, wall: str, u: tuple[float, float], v: tuple[float, float],
+           radiance: Vec3) -> tuple[Quad, AreaLight]:
     """A glowing pane just inside ``wall`` and the area light it is (material ``window``)."""
     axis, along, plane, inward = _wall_frame(size, wall)
     # Quad bounds are in increasing axis order: (y, z) on x-walls, (x, y) on z-walls.
@@ -81,10 +82,12 @@ def door(size: Vec3, wall: str, u0: float, width_m: float = 0.85, height_m: floa
     knob = [0.0, 1.0, 0.0]
     knob[along] = u0 + width_m - 0.08
     knob[axis] = plane + inward * (DOOR_DEPTH_M + 0.03)
-    return (Box(lo, hi, "door_white", f"door_{wall}"), Sphere((knob[0], knob[1], knob[2]), 0.03, "metal", f"knob_{wall}"))
+    return (Box(lo, hi, "door_white", f"door_{wall}"),
+            Sphere((knob[0], knob[1], knob[2]), 0.03, "metal", f"knob_{wall}"))
 
 
-def bed(name: str, lo_xz: tuple[float, float], hi_xz: tuple[float, float], head: str, cover: str) -> tuple[Primitive, ...]:
+def bed(name: str, lo_xz: tuple[float, float], hi_xz: tuple[float, float], head: str,
+        cover: str) -> tuple[Primitive, ...]:
     """Frame, mattress, cover and a headboard on side ``head`` (one of x0, x1, z0, z1 of
     the bed's own footprint)."""
     (x0, z0), (x1, z1) = lo_xz, hi_xz
@@ -97,12 +100,14 @@ def bed(name: str, lo_xz: tuple[float, float], hi_xz: tuple[float, float], head:
     )
 
 
-def table(name: str, lo_xz: tuple[float, float], hi_xz: tuple[float, float], height_m: float, top: str) -> tuple[Primitive, ...]:
+def table(name: str, lo_xz: tuple[float, float], hi_xz: tuple[float, float], height_m: float,
+          top: str) -> tuple[Primitive, ...]:
     """A top on four cylindrical legs."""
     (x0, z0), (x1, z1) = lo_xz, hi_xz
     legs = tuple(
         Cylinder((x, z), 0.025, 0.0, height_m - 0.04, "metal", f"{name}_leg{i}")
-        for i, (x, z) in enumerate([(x0 + 0.05, z0 + 0.05), (x1 - 0.05, z0 + 0.05), (x0 + 0.05, z1 - 0.05), (x1 - 0.05, z1 - 0.05)])
+        for i, (x, z) in enumerate([(x0 + 0.05, z0 + 0.05), (x1 - 0.05, z0 + 0.05), (x0 + 0.05, z1 - 0.05),
+                                    (x1 - 0.05, z1 - 0.05)])
     )
     return (Box((x0, height_m - 0.04, z0), (x1, height_m, z1), top, f"{name}_top"),) + legs
 
@@ -123,11 +128,13 @@ def shelf(name: str, lo: Vec3, hi: Vec3, boards: int) -> tuple[Primitive, ...]:
         y = y0 + k * step + 0.03
         # Books fill the board's width with a margin, 70 % of the compartment height.
         inset_x, inset_z = (0.02, 0.04) if (x1 - x0) > (z1 - z0) else (0.04, 0.02)
-        parts.append(Box((x0 + inset_x, y, z0 + inset_z), (x1 - inset_x, y + 0.7 * step, z1 - inset_z), "books", f"{name}_books{k}"))
+        parts.append(Box((x0 + inset_x, y, z0 + inset_z), (x1 - inset_x, y + 0.7 * step, z1 - inset_z), "books",
+                         f"{name}_books{k}"))
     return tuple(parts)
 
 
-def sofa(name: str, lo_xz: tuple[float, float], hi_xz: tuple[float, float], back: str, fabric: str) -> tuple[Primitive, ...]:
+def sofa(name: str, lo_xz: tuple[float, float], hi_xz: tuple[float, float], back: str,
+         fabric: str) -> tuple[Primitive, ...]:
     """Seat, back (on footprint side ``back``: z0 or z1) and two arms."""
     (x0, z0), (x1, z1) = lo_xz, hi_xz
     zb = (z1 - 0.2, z1) if back == "z1" else (z0, z0 + 0.2)

@@ -90,7 +90,8 @@ def _frames(
         maps = {
             "depth_file_path": view.depth_z_m,
             "normal_file_path": view.normal_gl,
-            "prior_depth_file_path": make_depth_prior(view.depth_z_m, view.object_id, priors[i], cfg.depth_prior, noise),
+            "prior_depth_file_path": make_depth_prior(view.depth_z_m, view.object_id, priors[i], cfg.depth_prior,
+                                                      noise),
             "prior_normal_file_path": make_normal_prior(view.normal_gl, intrinsics, cfg.normal_prior, noise),
         }
         yield FrameRecord(
@@ -104,7 +105,8 @@ def _frames(
         )
 
 
-def _scene_info(scene: Scene, cfg: SynthConfig, radius_m: float, dt: float, priors: list[DepthPriorParams]) -> dict[str, Any]:
+def _scene_info(scene: Scene, cfg: SynthConfig, radius_m: float, dt: float,
+                priors: list[DepthPriorParams]) -> dict[str, Any]:
     return {
         "generator": "lhgs.synth",
         "scene": scene.name,

@@ -34,11 +34,13 @@ def _smooth_unit_noise(shape: tuple[int, int], sigma_px: float, rng: np.random.G
 def view_rays_gl(intrinsics: Intrinsics) -> np.ndarray:
     """[H, W, 3] unit camera-frame (OpenGL) directions through the pixel centres."""
     u, v = np.meshgrid(np.arange(intrinsics.width) + 0.5, np.arange(intrinsics.height) + 0.5)
-    rays = np.stack([(u - intrinsics.cx) / intrinsics.fx, -(v - intrinsics.cy) / intrinsics.fy, -np.ones_like(u)], axis=-1)
+    rays = np.stack([(u - intrinsics.cx) / intrinsics.fx, -(v - intrinsics.cy) / intrinsics.fy, -np.ones_like(u)],
+                    axis=-1)
     return _unit(rays)
 
 
-def make_normal_prior(normal_gl: np.ndarray, intrinsics: Intrinsics, cfg: NormalPriorConfig, rng: np.random.Generator) -> np.ndarray:
+def make_normal_prior(normal_gl: np.ndarray, intrinsics: Intrinsics, cfg: NormalPriorConfig,
+                      rng: np.random.Generator) -> np.ndarray:
     """True camera-frame normals [H, W, 3] (OpenGL, facing the camera) -> prior [H, W, 3] float32."""
     H, W = normal_gl.shape[:2]
     n = normal_gl.astype(np.float64)

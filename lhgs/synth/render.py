@@ -127,7 +127,8 @@ def shade(scene: Scene, o: np.ndarray, d: np.ndarray, sample: int, spp: int) -> 
     return radiance
 
 
-def _ground_truth(scene: Scene, c2w_gl: np.ndarray, intrinsics: Intrinsics, pix: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _ground_truth(scene: Scene, c2w_gl: np.ndarray, intrinsics: Intrinsics,
+                  pix: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Pixel centres [M, 2] -> (z-depth [M], camera-frame OpenGL normals [M, 3], ids [M])."""
     o, d = camera_rays(c2w_gl, intrinsics, pix)
     t, ids = closest_hit(scene.primitives, o, d)
@@ -140,7 +141,8 @@ def _ground_truth(scene: Scene, c2w_gl: np.ndarray, intrinsics: Intrinsics, pix:
     return np.where(hit, t, 0.0).astype(np.float32), (R_gl.T @ normal_world).T, ids
 
 
-def render_view(scene: Scene, c2w_gl: np.ndarray, intrinsics: Intrinsics, spp: int = 4, chunk_rays: int = 1 << 16) -> ViewRender:
+def render_view(scene: Scene, c2w_gl: np.ndarray, intrinsics: Intrinsics, spp: int = 4,
+                chunk_rays: int = 1 << 16) -> ViewRender:
     """Render the view with true camera-to-world ``c2w_gl`` [4, 4] (OpenGL axes, metres)."""
     W, H = intrinsics.width, intrinsics.height
     offsets = sample_offsets(spp)

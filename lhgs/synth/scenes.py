@@ -58,7 +58,8 @@ def playroom() -> Scene:
         Cylinder((0.6, 0.8), 0.2, 0.0, 0.4, "toy_yellow", "drum"),
         *fu.table("kids_table", (0.3, 1.9), (1.0, 2.8), 0.5, "wood_light"),
     ]
-    lights = [fu.window(size, "x1", (1.1, 2.5), (0.9, 2.1), WINDOW_RADIANCE), fu.ceiling_panel(size, (2.0, 1.8), 0.3, LAMP_RADIANCE)]
+    lights = [fu.window(size, "x1", (1.1, 2.5), (0.9, 2.1), WINDOW_RADIANCE),
+              fu.ceiling_panel(size, (2.0, 1.8), 0.3, LAMP_RADIANCE)]
     walls = {"x0": "paint_cream", "x1": "paint_cream", "z0": "paint_sage", "z1": "paint_cream"}
     return _scene("playroom", size, walls, palette(art), objects, lights, (2.0, 1.5, 1.8), SMALL_ROOM_RADIUS_M)
 
@@ -75,7 +76,8 @@ def bedroom() -> Scene:
         Box((2.8, 0.0, 1.6), (3.4, 2.1, 2.8), "wood_dark", "wardrobe"),
         fu.rug("rug", (1.8, 0.3), (3.0, 1.5), "rug_gravel"),
     ]
-    lights = [fu.window(size, "z0", (0.5, 1.7), (1.0, 2.0), WINDOW_RADIANCE), fu.ceiling_panel(size, (1.7, 1.5), 0.25, LAMP_RADIANCE)]
+    lights = [fu.window(size, "z0", (0.5, 1.7), (1.0, 2.0), WINDOW_RADIANCE),
+              fu.ceiling_panel(size, (1.7, 1.5), 0.25, LAMP_RADIANCE)]
     walls = {"x0": "paint_blue", "x1": "paint_white", "z0": "paint_white", "z1": "paint_white"}
     return _scene("bedroom", size, walls, palette(art), objects, lights, (2.1, 1.5, 1.2), SMALL_ROOM_RADIUS_M)
 
@@ -97,7 +99,8 @@ def primary_bedroom() -> Scene:
         fu.rug("rug", (1.3, 0.9), (3.9, 2.2), "rug_gravel"),
         *fu.plant("plant", (4.8, 3.9), 1.1),
     ]
-    lights = [fu.window(size, "x1", (1.0, 3.4), (0.8, 2.3), WINDOW_RADIANCE), fu.ceiling_panel(size, (2.6, 2.2), 0.3, LAMP_RADIANCE)]
+    lights = [fu.window(size, "x1", (1.0, 3.4), (0.8, 2.3), WINDOW_RADIANCE),
+              fu.ceiling_panel(size, (2.6, 2.2), 0.3, LAMP_RADIANCE)]
     walls = {"x0": "paint_cream", "x1": "paint_cream", "z0": "paint_cream", "z1": "paint_rose"}
     return _scene("primary_bedroom", size, walls, palette(art), objects, lights, (2.6, 1.5, 1.5), LARGE_ROOM_RADIUS_M)
 
@@ -120,7 +123,8 @@ def living_room() -> Scene:
         *fu.lamp("floor_lamp", (4.4, 4.6), 0.0, 1.6),
         fu.rug("rug", (1.8, 2.8), (3.8, 4.0), "rug_checker"),
     ]
-    lights = [fu.window(size, "x1", (1.2, 3.8), (0.7, 2.3), WINDOW_RADIANCE), fu.ceiling_panel(size, (3.0, 2.5), 0.35, LAMP_RADIANCE)]
+    lights = [fu.window(size, "x1", (1.2, 3.8), (0.7, 2.3), WINDOW_RADIANCE),
+              fu.ceiling_panel(size, (3.0, 2.5), 0.35, LAMP_RADIANCE)]
     walls = {"x0": "paint_grey", "x1": "paint_white", "z0": "paint_white", "z1": "paint_white"}
     return _scene("living_room", size, walls, palette(art), objects, lights, (3.0, 1.5, 2.1), LARGE_ROOM_RADIUS_M)
 
@@ -143,12 +147,14 @@ def studio() -> Scene:
         fu.rug("rug", (2.5, 1.2), (4.5, 2.6), "rug_gravel"),
         *fu.plant("plant", (6.6, 0.4), 1.2),
     ]
-    lights = [fu.window(size, "z1", (4.6, 6.6), (0.9, 2.4), WINDOW_RADIANCE), fu.ceiling_panel(size, (3.5, 2.1), 0.35, LAMP_RADIANCE)]
+    lights = [fu.window(size, "z1", (4.6, 6.6), (0.9, 2.4), WINDOW_RADIANCE),
+              fu.ceiling_panel(size, (3.5, 2.1), 0.35, LAMP_RADIANCE)]
     walls = {"x0": "paint_white", "x1": "paint_white", "z0": "paint_white", "z1": "paint_sage"}
     return _scene("studio", size, walls, palette(art), objects, lights, (3.3, 1.55, 2.0), LARGE_ROOM_RADIUS_M)
 
 
-def box_room(size_m: Vec3 = (4.0, 2.6, 4.0), sweep_radius_m: float = SMALL_ROOM_RADIUS_M, textured: bool = True) -> Scene:
+def box_room(size_m: Vec3 = (4.0, 2.6, 4.0), sweep_radius_m: float = SMALL_ROOM_RADIUS_M,
+             textured: bool = True) -> Scene:
     """An empty room: six planes, a ceiling light, the camera ring in its middle. With
     ``textured`` every wall carries a repeating photograph (features for matching); without
     it the walls are plain paint. Meant for analytic tests of other components."""

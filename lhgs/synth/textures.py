@@ -9,7 +9,7 @@ scikit-image (nothing is downloaded).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cache
 from typing import Protocol
 
 import numpy as np
@@ -33,7 +33,7 @@ def _hash01(i: np.ndarray, salt: int) -> np.ndarray:
     return ((x ^ (x >> 16)) % 65536 / 65536.0).astype(np.float32)
 
 
-@lru_cache(maxsize=None)
+@cache
 def _skimage_linear(name: str) -> np.ndarray:
     """A scikit-image sample image by name -> [H, W, 3] float32 linear RGB."""
     from skimage import data
@@ -106,7 +106,8 @@ class BookSpines:
 
     def sample(self, uv: np.ndarray) -> np.ndarray:
         idx = np.floor(uv[0] / self.spine_m).astype(np.int64)
-        palette = np.float32([[0.6, 0.1, 0.08], [0.08, 0.2, 0.5], [0.1, 0.4, 0.15], [0.7, 0.6, 0.2], [0.5, 0.5, 0.5], [0.05, 0.05, 0.05]])
+        palette = np.float32([[0.6, 0.1, 0.08], [0.08, 0.2, 0.5], [0.1, 0.4, 0.15], [0.7, 0.6, 0.2], [0.5, 0.5, 0.5],
+                              [0.05, 0.05, 0.05]])
         colour = palette[(_hash01(idx, self.salt) * len(palette)).astype(np.int64)]
         # A light band near the top of each spine: the title label.
         band = (np.abs(np.sin(uv[1] * 40.0)) > 0.95)[:, None]

@@ -42,10 +42,10 @@ class AffineTone:
         """Whether correcting tones can change anything on a scene (``lhgs.sweep.facts.SceneFacts``)."""
         return facts.exposure_varies
 
-    def build(self, n_frames: int) -> "ToneAffine":
+    def build(self, n_frames: int) -> ToneAffine:
         return ToneAffine(n_frames, self.hold_first)
 
-    def optimizer(self, module: "ToneAffine", total_steps: int) -> DecayingAdam:
+    def optimizer(self, module: ToneAffine, total_steps: int) -> DecayingAdam:
         return DecayingAdam([
             {"params": [module.log_gains], "lr": self.gain_lr, "name": "tone_log_gains"},
             {"params": [module.biases], "lr": self.bias_lr, "name": "tone_biases"},

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-# 3DGS and gsplat train for 30k steps; LighthouseGS follows 3DGS (PAPER_FACTS §4).
+# 3DGS and gsplat train for 30k steps; LighthouseGS follows 3DGS (docs/paper.md §4).
 PAPER_STEPS = 30_000
 
 

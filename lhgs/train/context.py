@@ -7,8 +7,9 @@ the loop never branches on a module's type.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Any
 
 import torch
 from torch import Tensor
@@ -46,7 +47,8 @@ class Render:
 class Priors:
     """Monocular priors of the rendered views, where some module uses them (else None)."""
 
-    depth: Tensor | None = None  # [C, H, W] the depth prior in the depth space (Capture.prior_depth_as_depth; no term reads it yet)
+    # [C, H, W] the depth prior in the depth space (Capture.prior_depth_as_depth; no term reads it yet)
+    depth: Tensor | None = None
     normal: Tensor | None = None  # [C, H, W, 3] unit normals, camera frame, OpenCV axes, facing the camera
 
 

@@ -10,10 +10,10 @@ gives error against training time.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from functools import partial, reduce
-from contextlib import contextmanager
-from typing import Callable, Iterator
 
 import torch
 
@@ -75,7 +75,8 @@ def train(capture: Capture, cfg: TrainConfig, on_curve: CurveHook | None = None,
     if init.viewmats is not None:  # an init that estimates its own poses replaces the device poses,
         # of the test views too: they must live in the frame the Gaussians are built in
         for views in (train_views, scene.test):
-            views.cameras.viewmats = torch.as_tensor(init.viewmats[views.frame_ids], dtype=torch.float32).reshape(-1, 4, 4)
+            views.cameras.viewmats = torch.as_tensor(init.viewmats[views.frame_ids],
+                                                     dtype=torch.float32).reshape(-1, 4, 4)
     n_train = len(train_views.frame_ids)
     pose, tone = modules.pose.build(n_train), modules.tone.build(n_train)
     aux_optims = [o for o in (modules.pose.optimizer(pose, cfg.steps), modules.tone.optimizer(tone, cfg.steps)) if o]

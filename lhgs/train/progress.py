@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import sys
 import time
-from typing import Callable
+from collections.abc import Callable
 
 from torch import Tensor
 
@@ -13,14 +13,16 @@ from lhgs.eval.image_metrics import psnr
 
 
 class Progress:
-    def __init__(self, total_steps: int, log_every: int, sink: Callable[[str], None] | None = None, live: bool | None = None):
+    def __init__(self, total_steps: int, log_every: int, sink: Callable[[str], None] | None = None,
+                 live: bool | None = None):
         self.total, self.log_every = total_steps, log_every
         self.sink = sink
         self.live = sys.stderr.isatty() if live is None else live
         self.start = time.perf_counter()
         self._bar = None
         if self.live:
-            from rich.progress import BarColumn, Progress as RichProgress, TextColumn, TimeRemainingColumn
+            from rich.progress import BarColumn, TextColumn, TimeRemainingColumn
+            from rich.progress import Progress as RichProgress
 
             self._bar = RichProgress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.fields[info]}"),
                                      TimeRemainingColumn(), transient=True)

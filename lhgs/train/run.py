@@ -125,12 +125,14 @@ def _evaluate(capture: Capture, cfg: TrainConfig, trained: Trained, rundir: RunD
             out[name + suffix] = scores[name]
         out["per_view" + suffix] = scores["per_view"]
         out.update(_prefixed(f"pose_test{suffix}_", score_poses(capture, scene.test.frame_ids, scores["viewmats"])))
-        out.update(_prefixed(f"tone_test{suffix}_", score_tone(capture, scene.test.frame_ids, scores["gain"], scores["bias"])))
+        out.update(_prefixed(f"tone_test{suffix}_",
+                             score_tone(capture, scene.test.frame_ids, scores["gain"], scores["bias"])))
     if "lpips_unavailable" in scores:
         out["lpips_unavailable"] = scores["lpips_unavailable"]
     train_views = read_json(paths.root / "train_views.json")
     out.update(_prefixed("pose_train_", score_poses(capture, scene.train.frame_ids, train_views["viewmats"])))
-    out.update(_prefixed("tone_train_", score_tone(capture, scene.train.frame_ids, train_views["gain"], train_views["bias"])))
+    out.update(_prefixed("tone_train_",
+                         score_tone(capture, scene.train.frame_ids, train_views["gain"], train_views["bias"])))
     timers["eval_s"] += time.perf_counter() - start
     out.update({
         "steps": trained.steps_done, "n_gaussians": len(model), "train_s": trained.train_s, "init_s": trained.init_s,

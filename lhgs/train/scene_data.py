@@ -66,7 +66,8 @@ def _views(capture: Capture, ids: list[int], max_width: int | None, needs: Needs
     images = _stack([resize(capture.image(i), size) for i in ids], (size[1], size[0], 3))
     views = ViewSet(list(ids), cameras, images)
     if needs.prior_normal:
-        views.prior_normals = _stack([_normal_cv(resize(capture.prior_normal(i), size)) for i in ids], (size[1], size[0], 3))
+        views.prior_normals = _stack([_normal_cv(resize(capture.prior_normal(i), size)) for i in ids],
+                                     (size[1], size[0], 3))
     if needs.prior_depth:
         views.prior_depths = _stack([resize(capture.prior_depth_as_depth(i), size) for i in ids], (size[1], size[0]))
     return views

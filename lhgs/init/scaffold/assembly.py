@@ -1,4 +1,4 @@
-"""The plane scaffold (LighthouseGS §3.1, PAPER_FACTS §1 steps 0-5): training frames in capture
+"""The plane scaffold (LighthouseGS §3.1, docs/paper.md §1 steps 0-5): training frames in capture
 order, each frame's depth prior aligned, split into planes, each plane aligned on its own to the
 points gathered so far and flattened onto a fitted 3D plane, and only newly observed pixels
 added; the result is voxel-downsampled.
@@ -27,6 +27,12 @@ from lhgs.data.capture import TRANSFORMS, Capture, Intrinsics
 from lhgs.errors import CaptureError
 from lhgs.geometry.convention import backproject_zdepth
 from lhgs.init.base import InitResult
+from lhgs.init.scaffold.consensus import (
+    Consensus,
+    ConsensusConfig,
+    SegmentedFrame,
+    plane_consensus,
+)
 from lhgs.init.scaffold.depth_alignment import (
     AlignmentConfig,
     fit_l1_shift,
@@ -39,14 +45,7 @@ from lhgs.init.scaffold.global_alignment import (
     GlobalAlignmentConfig,
     align_frames,
 )
-from lhgs.init.scaffold.metric_scale import MetricScaleConfig, estimate_metric_scale
-from lhgs.init.scaffold.planar_shift import ShiftConfig, fit_planar_shift
-from lhgs.init.scaffold.consensus import (
-    Consensus,
-    ConsensusConfig,
-    SegmentedFrame,
-    plane_consensus,
-)
+from lhgs.init.scaffold.inverse_shift import inverse_to_depth
 from lhgs.init.scaffold.lifting import (
     FrameInputs,
     FrameLift,
@@ -55,20 +54,21 @@ from lhgs.init.scaffold.lifting import (
     accepted_plane,
     lift_frame,
 )
-from lhgs.init.scaffold.segmentation import Segmentation, SegmentationConfig, segment_pixels, segment_planes
-from lhgs.init.scaffold.inverse_shift import inverse_to_depth
+from lhgs.init.scaffold.metric_scale import MetricScaleConfig, estimate_metric_scale
+from lhgs.init.scaffold.planar_shift import ShiftConfig, fit_planar_shift
+from lhgs.init.scaffold.points import ScaffoldPoints
 from lhgs.init.scaffold.prior_normals import facing_unit_normals
+from lhgs.init.scaffold.segmentation import Segmentation, SegmentationConfig, segment_pixels, segment_planes
+from lhgs.init.scaffold.warp.alignment import WarpAlignmentConfig, refine_with_warps
+from lhgs.init.scaffold.warp.planarity import PlaneSamples
+from lhgs.init.scaffold.zbuffer import Projection, fill_gaps, pair_with_prior, project_points
+from lhgs.init.voxel import downsample_to_count
+from lhgs.registry import register
 
 # Most a frame's prior may exceed its 10th percentile by (a room spans less than two orders of
 # magnitude; the margin leaves real far pixels alone, the low quantile holds while up to 90 % of
 # the pixels are broken): beyond it a value is a broken pixel.
 MAX_PRIOR_SPAN = 1000.0
-from lhgs.init.scaffold.points import ScaffoldPoints
-from lhgs.init.voxel import downsample_to_count
-from lhgs.init.scaffold.warp.alignment import WarpAlignmentConfig, refine_with_warps
-from lhgs.init.scaffold.warp.planarity import PlaneSamples
-from lhgs.init.scaffold.zbuffer import Projection, fill_gaps, pair_with_prior, project_points
-from lhgs.registry import register
 
 
 @register("init", "plane_scaffold")
@@ -128,7 +128,8 @@ class PlaneScaffold:
         start = time.perf_counter()
         indices = capture.train_indices
         if not indices:
-            raise CaptureError(capture.root / TRANSFORMS, "frames[].split", "no 'train' frame", "the scaffold is built from training frames")
+            raise CaptureError(capture.root / TRANSFORMS, "frames[].split", "no 'train' frame",
+                               "the scaffold is built from training frames")
         _require(capture, "prior_depth_file_path", "a depth prior")
         use_planes = self.use_planes and capture.has("prior_normal_file_path")
         stats = _ScaffoldStats()
@@ -146,14 +147,16 @@ class PlaneScaffold:
         scale, shift = 1.0, 0.0  # the last frame's alignment of its raw prior, for the fallbacks
         for k, (i, frame) in enumerate(zip(indices, frames)):
             intr, viewmat = capture.frames[i].intrinsics, capture.frames[i].viewmat
-            proj = project_points(points.means(), points.normals(), viewmat, intr.K(), intr.height, intr.width, self.occlusion_tolerance)
+            proj = project_points(points.means(), points.normals(), viewmat, intr.K(), intr.height, intr.width,
+                                  self.occlusion_tolerance)
             singular, unlinked = k > 0 and frame.singular, not solved.constrained[k]
             if singular or unlinked:
                 frame.use_raw_prior()  # the fallbacks carry a raw prior's alignment over
             matches = self._matches(proj, intr, frame.prior, frame.positive, frame.normals)
             refine = True
             if singular:
-                scale, shift, reason = scale, fit_l1_shift(matches.prior, matches.depth, scale) if len(matches.prior) else shift, "singular"
+                scale, shift, reason = (scale, fit_l1_shift(matches.prior, matches.depth, scale)
+                                        if len(matches.prior) else shift, "singular")
             elif unlinked:
                 reason = "low_overlap"  # no pair links the frame to the others: the previous alignment
             else:
@@ -169,7 +172,8 @@ class PlaneScaffold:
             valid = frame.positive & (scale * frame.prior + shift > 0)
             normals = frame.normals if use_planes else np.zeros_like(frame.rays)
             planes = consensus.planes[k] if consensus is not None else None  # empty for frames it left out
-            inputs = FrameInputs(frame.prior, valid, normals, frame.rays, matches, scale, shift, frame.labels, refine, planes)
+            inputs = FrameInputs(frame.prior, valid, normals, frame.rays, matches, scale, shift, frame.labels, refine,
+                                 planes)
             lift = lift_frame(inputs, self.segmentation, self.planes, self.alignment, use_planes)
             stats.add(lift)
             scale, shift = raw_scale, raw_shift
@@ -207,14 +211,17 @@ class PlaneScaffold:
             positive &= plausible
             prior = np.where(plausible, prior, 0.0)
         if reference and not positive.any():
-            raise CaptureError(frame.maps["prior_depth_file_path"], f"frames[{i}].prior_depth_file_path", "no positive value", "the first training frame sets the scaffold's scale and needs positive prior depth")
+            raise CaptureError(frame.maps["prior_depth_file_path"], f"frames[{i}].prior_depth_file_path",
+                               "no positive value",
+                               "the first training frame sets the scaffold's scale and needs positive prior depth")
         singular = not positive.any() or is_singular(prior[positive], self.alignment.min_relative_spread)
         labels, planar = None, float("nan")
         if use_planes:
             # Segmentation is invariant to the frame's scale and nearly so to its shift: segments
             # of the raw prior serve the shift estimate and the lifting alike.
             if seg is None:
-                seg = segment_planes(rays * np.where(positive, prior, 0.0)[:, None], normals, positive, self.segmentation)
+                seg = segment_planes(rays * np.where(positive, prior, 0.0)[:, None], normals, positive,
+                                     self.segmentation)
                 labels = seg.labels
             else:  # pixels the inverse map could not convert (0 < p <= b) leave their segment
                 labels = np.where(positive, seg.labels, -1)
@@ -225,7 +232,8 @@ class PlaneScaffold:
                 planar = fit.shift
             else:
                 stats.frames_without_planar_shift += 1
-        view = FrameView(np.where(positive, prior, 0.0).reshape(intr.height, intr.width), intr.K(), frame.viewmat, planar, bool(positive.any()))
+        view = FrameView(np.where(positive, prior, 0.0).reshape(intr.height, intr.width), intr.K(), frame.viewmat,
+                         planar, bool(positive.any()))
         return _Frame(prior, positive, rays, normals, labels, view, singular, frame.viewmat)
 
     def _inverse_to_depth(self, prior: np.ndarray, rays: np.ndarray, normals: np.ndarray | None, reference: bool,
@@ -253,16 +261,21 @@ class PlaneScaffold:
         centre-corrected one (lhgs.init.scaffold.warp.alignment): depth is then its scale times that prior
         (shift 0) for every later step."""
         times = [capture.frames[i].timestamp for i in capture.train_indices]
-        segments = [seg for k, f in enumerate(frames) if solved.constrained[k] for seg in self._plane_samples(k, f, solved.scale[k], solved.shift[k])]
-        warped = refine_with_warps([f.view for f in frames], solved, self.global_alignment, self.warp, None if None in times else np.array(times), segments, fix_reference=not self.metric_scale)
+        segments = [seg for k, f in enumerate(frames) if solved.constrained[k]
+                    for seg in self._plane_samples(k, f, solved.scale[k], solved.shift[k])]
+        warped = refine_with_warps([f.view for f in frames], solved, self.global_alignment, self.warp,
+                                   None if None in times else np.array(times), segments,
+                                   fix_reference=not self.metric_scale)
         placed = np.isfinite(warped.scale)  # [F] the frames the warp alignment refined
         for k, frame in enumerate(frames):
             if placed[k]:
                 frame.raw_prior = frame.prior
-                frame.prior = np.where(frame.positive, warped.corrected_prior(k, frame.prior, frame.rays[:, :2]), frame.prior)
+                frame.prior = np.where(frame.positive, warped.corrected_prior(k, frame.prior, frame.rays[:, :2]),
+                                       frame.prior)
                 frame.positive = frame.positive & (frame.prior > 0)
                 frame.viewmat = warped.viewmat(k, frame.view.viewmat)
-        return GlobalAlignment(np.where(placed, warped.scale, solved.scale), np.where(placed, 0.0, solved.shift), solved.constrained, solved.pairs)
+        return GlobalAlignment(np.where(placed, warped.scale, solved.scale), np.where(placed, 0.0, solved.shift),
+                               solved.constrained, solved.pairs)
 
     def _plane_samples(self, k: int, frame: _Frame, scale: float, shift: float) -> list[PlaneSamples]:
         """Frame k's pixels on the planes of its segments at its alignment (every ``warp.plane_pixel_step``-th)."""
@@ -280,9 +293,12 @@ class PlaneScaffold:
         """The multi-view planes of the frames the global alignment placed (singular frames but
         the first excluded: their scale is not theirs), and every frame's realigned scale and shift."""
         usable = solved.constrained & ~np.array([k > 0 and f.singular for k, f in enumerate(frames)])
-        segmented = [SegmentedFrame(np.where(f.positive, f.prior, 0.0), f.rays, f.normals, f.labels, f.viewmat) for f in frames]
-        found = plane_consensus(segmented, np.where(usable, solved.scale, np.nan), solved.shift, self.consensus, self.planes, self.alignment)
-        found.scale, found.shift = np.where(usable, found.scale, solved.scale), np.where(usable, found.shift, solved.shift)
+        segmented = [SegmentedFrame(np.where(f.positive, f.prior, 0.0), f.rays, f.normals, f.labels, f.viewmat)
+                     for f in frames]
+        found = plane_consensus(segmented, np.where(usable, solved.scale, np.nan), solved.shift, self.consensus,
+                                self.planes, self.alignment)
+        found.scale, found.shift = (np.where(usable, found.scale, solved.scale),
+                                    np.where(usable, found.shift, solved.shift))
         return found
 
     def _overlap_agrees(self, matches: Matches, scale: float, shift: float) -> bool:
@@ -295,13 +311,15 @@ class PlaneScaffold:
         ratio = float(np.median(matches.depth[ok] / aligned[ok]))
         return abs(np.log(ratio)) <= np.log1p(self.max_overlap_disagreement)
 
-    def _matches(self, proj: Projection, intr: Intrinsics, prior: np.ndarray, positive: np.ndarray, normals: np.ndarray | None) -> Matches:
+    def _matches(self, proj: Projection, intr: Intrinsics, prior: np.ndarray, positive: np.ndarray,
+                 normals: np.ndarray | None) -> Matches:
         """Visible points paired with the frame's prior [P] (positive where ``positive`` [P]), as
         lhgs.init.scaffold.zbuffer.pair_with_prior pairs them; with prior normals [P, 3], a plane point
         more than the plane angle tolerance off its pixel's prior normal is dropped."""
         shape = (intr.height, intr.width)
         min_normal_cos = np.cos(np.radians(self.planes.max_normal_angle_deg))
-        return Matches(*pair_with_prior(proj, intr.K(), prior.reshape(shape), positive.reshape(shape), normals, self.planes.min_incidence_cos, min_normal_cos))
+        return Matches(*pair_with_prior(proj, intr.K(), prior.reshape(shape), positive.reshape(shape), normals,
+                                        self.planes.min_incidence_cos, min_normal_cos))
 
     def _newly_observed(self, depth: np.ndarray, covered_depth: np.ndarray) -> np.ndarray:
         """[P] pixels whose point the scaffold does not hold yet (Eq. 3's "except overlapping pixels")."""
@@ -377,7 +395,8 @@ class _ScaffoldStats:
 def _require(capture: Capture, key: str, what: str) -> None:
     missing = [f.index for f in capture.frames if key not in f.maps]
     if missing:
-        raise CaptureError(capture.root / TRANSFORMS, f"frames[{missing[0]}].{key}", None, f"missing: plane_scaffold needs {what} on every frame")
+        raise CaptureError(capture.root / TRANSFORMS, f"frames[{missing[0]}].{key}", None,
+                           f"missing: plane_scaffold needs {what} on every frame")
 
 
 def _prior_normals(capture: Capture, i: int, rays: np.ndarray) -> np.ndarray:

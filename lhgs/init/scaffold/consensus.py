@@ -11,7 +11,7 @@ refit its own scale and shift to the consensus planes it sees (``realign``), whi
 frames whose planes are seen straight on (their own planarity does not fix their shift), and the
 consensus is fitted once more from the realigned frames.
 
-This extends the paper's step 3 (PAPER_FACTS §1): the paper refines each plane of the current
+This extends the paper's step 3 (docs/paper.md §1 step 3): the paper refines each plane of the current
 frame against the points gathered so far, from earlier frames; the consensus uses all frames.
 """
 
@@ -23,10 +23,10 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-from lhgs.init.scaffold.depth_alignment import AlignmentConfig, fit_l1, fit_l1_shift, is_singular
 from lhgs.init.median import median
-from lhgs.init.scaffold.plane_fit import Plane, fit_plane_huber, lift_onto_plane
+from lhgs.init.scaffold.depth_alignment import AlignmentConfig, fit_l1, fit_l1_shift, is_singular
 from lhgs.init.scaffold.lifting import PlaneConfig, accepted_plane
+from lhgs.init.scaffold.plane_fit import Plane, fit_plane_huber, lift_onto_plane
 from lhgs.init.scaffold.segmentation import segment_pixels
 
 
@@ -65,7 +65,8 @@ class ConsensusConfig:
 
     def validate(self) -> None:
         if not 0 < self.max_angle_deg < 90 or min(self.max_offset_rel, self.huber_rel, self.max_rms_fraction) <= 0:
-            raise ValueError("max_angle_deg must lie in (0, 90), max_offset_rel, huber_rel and max_rms_fraction be positive")
+            raise ValueError("max_angle_deg must lie in (0, 90), "
+                             "max_offset_rel, huber_rel and max_rms_fraction be positive")
         if self.pixel_step < 1 or self.iterations < 0 or self.max_realign_rel <= 0:
             raise ValueError("pixel_step must be >= 1, iterations >= 0, max_realign_rel positive")
 
@@ -100,14 +101,16 @@ class _Observation:
     points: np.ndarray  # [N, 3] world points of the sampled pixels
 
 
-def plane_consensus(frames: list[SegmentedFrame], scale: np.ndarray, shift: np.ndarray, cfg: ConsensusConfig, plane_cfg: PlaneConfig, align_cfg: AlignmentConfig) -> Consensus:
+def plane_consensus(frames: list[SegmentedFrame], scale: np.ndarray, shift: np.ndarray, cfg: ConsensusConfig,
+                    plane_cfg: PlaneConfig, align_cfg: AlignmentConfig) -> Consensus:
     """Physical planes of ``frames`` aligned by ``scale``, ``shift`` [F] (NaN: the frame takes no
     part); ``plane_cfg`` accepts a segment's plane, ``align_cfg`` sets the realignment's L1 fit."""
     scale, shift = scale.astype(np.float64), shift.astype(np.float64)
     consensus = _consensus_pass(frames, scale, shift, cfg, plane_cfg)
     if cfg.realign:
         for k, frame in enumerate(frames):
-            scale[k], shift[k] = _realign(frame, consensus.planes[k], consensus.shared[k], (scale[k], shift[k]), k == 0, cfg, plane_cfg, align_cfg)
+            scale[k], shift[k] = _realign(frame, consensus.planes[k], consensus.shared[k], (scale[k], shift[k]), k == 0,
+                                          cfg, plane_cfg, align_cfg)
         consensus = _consensus_pass(frames, scale, shift, cfg, plane_cfg)
     multi = int(sum(1 for members in consensus.members if len({o.frame for o in members}) > 1))
     return Consensus(consensus.planes, scale, shift, multi, len(consensus.observations))
@@ -121,10 +124,13 @@ class _Pass:
     shared: list[set[int]]  # per frame: labels whose physical plane other frames see too
 
 
-def _consensus_pass(frames: list[SegmentedFrame], scale: np.ndarray, shift: np.ndarray, cfg: ConsensusConfig, plane_cfg: PlaneConfig) -> _Pass:
-    observations = [o for k, f in enumerate(frames) if np.isfinite(scale[k]) for o in _observe(k, f, scale[k], shift[k], cfg, plane_cfg)]
+def _consensus_pass(frames: list[SegmentedFrame], scale: np.ndarray, shift: np.ndarray, cfg: ConsensusConfig,
+                    plane_cfg: PlaneConfig) -> _Pass:
+    observations = [o for k, f in enumerate(frames) if np.isfinite(scale[k])
+                    for o in _observe(k, f, scale[k], shift[k], cfg, plane_cfg)]
     component = _physical_planes(observations, cfg)
-    members = [[o for o, c in zip(observations, component) if c == p] for p in range(int(component.max(initial=-1)) + 1)]
+    members = [[o for o, c in zip(observations, component) if c == p]
+               for p in range(int(component.max(initial=-1)) + 1)]
     planes: list[dict[int, Plane]] = [{} for _ in frames]
     shared: list[set[int]] = [set() for _ in frames]
     for group in members:
@@ -137,7 +143,8 @@ def _consensus_pass(frames: list[SegmentedFrame], scale: np.ndarray, shift: np.n
     return _Pass(observations, members, planes, shared)
 
 
-def _observe(k: int, frame: SegmentedFrame, scale: float, shift: float, cfg: ConsensusConfig, plane_cfg: PlaneConfig) -> list[_Observation]:
+def _observe(k: int, frame: SegmentedFrame, scale: float, shift: float, cfg: ConsensusConfig,
+             plane_cfg: PlaneConfig) -> list[_Observation]:
     """Frame k's accepted segment planes at its alignment, in world coordinates."""
     rot, trans = frame.viewmat[:3, :3], frame.viewmat[:3, 3]
     plane_cfg = replace(plane_cfg, max_rms_fraction=cfg.max_rms_fraction)
@@ -189,7 +196,9 @@ def _to_camera(world: Plane, viewmat: np.ndarray) -> Plane:
     return Plane(normal, offset, world.rms_m)
 
 
-def _realign(frame: SegmentedFrame, planes: dict[int, Plane], shared: set[int], start: tuple[float, float], keep_scale: bool, cfg: ConsensusConfig, plane_cfg: PlaneConfig, align_cfg: AlignmentConfig) -> tuple[float, float]:
+def _realign(frame: SegmentedFrame, planes: dict[int, Plane], shared: set[int], start: tuple[float, float],
+             keep_scale: bool, cfg: ConsensusConfig, plane_cfg: PlaneConfig,
+             align_cfg: AlignmentConfig) -> tuple[float, float]:
     """The frame's scale and shift refitted (L1) to the depths of the shared consensus planes at
     its pixels; the frame's own where it sees none, or where the fit would move it too far.
     ``keep_scale``: the shift only (the first frame, whose scale is the scaffold's, step 0)."""

@@ -1,7 +1,7 @@
 """Robust scale-and-shift fit of a depth prior to reference depths.
 
 The scaffold aligns each frame's affine-only depth prior to the depths of the points it
-already holds, projected into that frame (PAPER_FACTS §1, steps 1 and 3). The paper fits
+already holds, projected into that frame (docs/paper.md §1, steps 1 and 3). The paper fits
 by gradient descent on a masked L1 loss; this module reaches the same L1 optimum by
 iteratively reweighted least squares (IRLS), which needs no learning rate and converges
 in a few closed-form 2x2 solves.

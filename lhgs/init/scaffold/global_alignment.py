@@ -10,13 +10,13 @@ gives one residual, the log of the ratio of the two depths:
 
 taken over all pairs of overlapping frames (the loop closure of a full turn included). Each
 pair's median ratio gives one equation in the log scales, solved by linear least squares with
-alpha_0 = 1: the first frame's prior sets the scale (PAPER_FACTS §1 step 0); the pairs' pixels
-share one smooth prior warp, so a pair is one measurement, not thousands. Log ratios are scale-free: depth residuals instead would
-shrink with every alpha but the fixed one and pull the solution towards zero. Per-frame errors
-no longer add up frame after frame as in a chain of two-frame fits. The shifts b_t come from
-each frame's own planes (lhgs.init.scaffold.planar_shift): pairs fix them only relative to each other,
-not a shift common to all frames. The scale of all frames together is observable only weakly,
-through the metric translations, hence the gauge.
+alpha_0 = 1: the first frame's prior sets the scale (docs/paper.md §1 step 0); the pairs' pixels
+share one smooth prior warp, so a pair is one measurement, not thousands. Log ratios are scale-free:
+depth residuals instead would shrink with every alpha but the fixed one and pull the solution
+towards zero. Per-frame errors no longer add up frame after frame as in a chain of two-frame fits.
+The shifts b_t come from each frame's own planes (lhgs.init.scaffold.planar_shift): pairs fix them
+only relative to each other, not a shift common to all frames. The scale of all frames together is
+observable only weakly, through the metric translations, hence the gauge.
 """
 
 from __future__ import annotations
@@ -71,7 +71,8 @@ class GlobalAlignment:
     pairs: int  # pairs that entered the final solve
 
 
-def align_frames(views: list[FrameView], cfg: GlobalAlignmentConfig, reference_scale: float = 1.0, samples: PairSamples | None = None) -> GlobalAlignment:
+def align_frames(views: list[FrameView], cfg: GlobalAlignmentConfig, reference_scale: float = 1.0,
+                 samples: PairSamples | None = None) -> GlobalAlignment:
     """Per-frame scale and shift of ``views`` (capture order), frame 0's scale fixed at
     ``reference_scale`` (1: its prior sets the scale; lhgs.init.scaffold.metric_scale searches it).
     ``samples``: ``pair_samples(views, cfg)``, passed in by callers that align many times."""
@@ -99,7 +100,8 @@ def align_frames(views: list[FrameView], cfg: GlobalAlignmentConfig, reference_s
 
 def pair_samples(views: list[FrameView], cfg: GlobalAlignmentConfig) -> PairSamples:
     """The pixel samples of every candidate pair of usable frames."""
-    candidates = [(i, j) for i, j in candidate_pairs(views, cfg.max_pair_angle_fov) if views[i].usable and views[j].usable]
+    candidates = [(i, j) for i, j in candidate_pairs(views, cfg.max_pair_angle_fov)
+                  if views[i].usable and views[j].usable]
     return PairSamples(views, candidates, cfg.pixel_stride)
 
 
@@ -120,7 +122,8 @@ def linked_to_first(count: int, pair_i: np.ndarray, pair_j: np.ndarray, kept: np
     return component == component[0]
 
 
-def _solve_log_scales(pair_i: np.ndarray, pair_j: np.ndarray, ratios: PairRatios, count: int, constrained: np.ndarray, log_scale: np.ndarray) -> np.ndarray:
+def _solve_log_scales(pair_i: np.ndarray, pair_j: np.ndarray, ratios: PairRatios, count: int, constrained: np.ndarray,
+                      log_scale: np.ndarray) -> np.ndarray:
     """Log scales [F] from each pair's median log depth ratio at the current scales and shifts:
     the linear least squares over log alpha (log alpha_0 kept) of  log alpha_j - log alpha_i = median ratio."""
     used = np.flatnonzero(ratios.kept & constrained[pair_i] & constrained[pair_j])

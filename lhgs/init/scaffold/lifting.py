@@ -1,5 +1,5 @@
 """One frame of the plane scaffold: segment planes, refine each plane's alignment, fit a 3D plane
-and lift the plane's pixels onto it (PAPER_FACTS §1 steps 2-4, before the merge).
+and lift the plane's pixels onto it (docs/paper.md §1 steps 2-4, before the merge).
 
 Arrays are flattened over the frame's pixels ([P] = H * W) so that segments are index sets.
 """
@@ -11,8 +11,8 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from lhgs.init.scaffold.depth_alignment import AlignmentConfig, fit_l1, fit_l1_shift, is_singular
 from lhgs.init.median import median
+from lhgs.init.scaffold.depth_alignment import AlignmentConfig, fit_l1, fit_l1_shift, is_singular
 from lhgs.init.scaffold.plane_fit import Plane, fit_plane, lift_onto_plane
 from lhgs.init.scaffold.segmentation import SegmentationConfig, segment_pixels, segment_planes
 
@@ -108,7 +108,8 @@ class FrameLift:
     grazing_pixels: int = 0
 
 
-def lift_frame(inp: FrameInputs, seg_cfg: SegmentationConfig, plane_cfg: PlaneConfig, align_cfg: AlignmentConfig, use_planes: bool) -> FrameLift:
+def lift_frame(inp: FrameInputs, seg_cfg: SegmentationConfig, plane_cfg: PlaneConfig, align_cfg: AlignmentConfig,
+               use_planes: bool) -> FrameLift:
     """Depth, normal and plane of every pixel of one frame; pixels off planes keep the frame's alignment."""
     depth = np.where(inp.valid, inp.scale * inp.prior + inp.shift, np.nan)
     lift = FrameLift(depth, np.full(inp.normals.shape, np.nan), np.full(len(depth), -1, dtype=np.int64))
@@ -123,14 +124,16 @@ def lift_frame(inp: FrameInputs, seg_cfg: SegmentationConfig, plane_cfg: PlaneCo
     for label, pixels in segment_pixels(labels):
         plane = inp.consensus.get(label) if inp.consensus else None
         if plane is None:
-            scale, shift = _plane_alignment(inp, pixels, match_label == label, plane_cfg, align_cfg) if inp.refine else (inp.scale, inp.shift)
+            scale, shift = (_plane_alignment(inp, pixels, match_label == label, plane_cfg, align_cfg)
+                            if inp.refine else (inp.scale, inp.shift))
             plane_depth = scale * inp.prior[pixels] + shift
             found = accepted_plane(inp.rays[pixels], inp.normals[pixels], plane_depth, plane_cfg)
         else:
             plane_depth = depth[pixels]
             found = plane, plane_inliers(inp.rays[pixels], inp.normals[pixels], plane_depth, plane, plane_cfg)
         plane, on = found if found is not None else (None, np.zeros(pixels.size, bool))
-        lift.depth[pixels[~on]] = np.where(plane_depth[~on] > 0, plane_depth[~on], np.nan)  # off the plane: their own depth
+        # off the plane: their own depth
+        lift.depth[pixels[~on]] = np.where(plane_depth[~on] > 0, plane_depth[~on], np.nan)
         if plane is None:
             lift.rejected_planes += 1
             continue
@@ -144,7 +147,8 @@ def lift_frame(inp: FrameInputs, seg_cfg: SegmentationConfig, plane_cfg: PlaneCo
     return lift
 
 
-def _plane_alignment(inp: FrameInputs, pixels: np.ndarray, overlap: np.ndarray, plane_cfg: PlaneConfig, align_cfg: AlignmentConfig) -> tuple[float, float]:
+def _plane_alignment(inp: FrameInputs, pixels: np.ndarray, overlap: np.ndarray, plane_cfg: PlaneConfig,
+                     align_cfg: AlignmentConfig) -> tuple[float, float]:
     """Scale and shift of one plane (Eq. 2): masked L1 from the frame's, on the matches [M] (bool)
     inside the plane's ``pixels``; only the shift where the matches span too little of the plane."""
     start = (inp.scale, inp.shift)
@@ -156,7 +160,8 @@ def _plane_alignment(inp: FrameInputs, pixels: np.ndarray, overlap: np.ndarray, 
         shifted = (inp.scale, fit_l1_shift(prior, target, inp.scale))
         return shifted if _moves_little(inp, pixels, shifted, plane_cfg.max_refine_rel) else start
     scale, shift = fit_l1(prior, target, start, align_cfg.iterations)
-    return (scale, shift) if scale > 0 and _moves_little(inp, pixels, (scale, shift), plane_cfg.max_refine_rel) else start
+    return ((scale, shift) if scale > 0 and _moves_little(inp, pixels, (scale, shift), plane_cfg.max_refine_rel)
+            else start)
 
 
 def _distinct_pixels(pixels: np.ndarray, size: int) -> int:
@@ -174,7 +179,8 @@ def _moves_little(inp: FrameInputs, pixels: np.ndarray, fit: tuple[float, float]
     return abs(fit[0] * middle + fit[1] - frame_depth) <= max_rel * abs(frame_depth)
 
 
-def accepted_plane(rays: np.ndarray, normals: np.ndarray, depth: np.ndarray, cfg: PlaneConfig) -> tuple[Plane, np.ndarray] | None:
+def accepted_plane(rays: np.ndarray, normals: np.ndarray, depth: np.ndarray,
+                   cfg: PlaneConfig) -> tuple[Plane, np.ndarray] | None:
     """The main plane (camera axes) of a segment and its pixels on it [N] (bool), from its pixels'
     rays [N, 3] (z = 1) at aligned z-depths [N] (metres) and unit prior normals [N, 3]; None if the
     segment has no plane: too few pixels on one, or those on it not flat (rms) or not facing its way.
@@ -207,7 +213,8 @@ def accepted_plane(rays: np.ndarray, normals: np.ndarray, depth: np.ndarray, cfg
     return plane, on
 
 
-def plane_inliers(rays: np.ndarray, normals: np.ndarray, depth: np.ndarray, plane: Plane, cfg: PlaneConfig) -> np.ndarray:
+def plane_inliers(rays: np.ndarray, normals: np.ndarray, depth: np.ndarray, plane: Plane,
+                  cfg: PlaneConfig) -> np.ndarray:
     """[N] bool: pixels (rays [N, 3], aligned z-depths [N] in metres, prior normals [N, 3]) whose
     point lies within ``inlier_tolerance_rel`` of its depth of ``plane`` and whose normal agrees."""
     return _inliers(rays * depth[:, None], normals, depth, plane, cfg)

@@ -3,7 +3,7 @@
 Seeds start on a coarse grid of bins over a random subsample, all seeds shift together
 as one matrix product per iteration, converged seeds closer than the bandwidth merge,
 and every point then joins its nearest mode. sklearn's ``MeanShift`` does the same per
-seed in Python and is about 100x slower at this size (DEPENDENCY_NOTES).
+seed in Python and is about 100x slower at this size (measured).
 Features are expected pre-scaled so that one bandwidth fits every dimension.
 """
 
@@ -13,7 +13,8 @@ import numba
 import numpy as np
 
 
-def squared_distances(a: np.ndarray, b: np.ndarray, b_squared: np.ndarray | None = None, scale: float = 1.0) -> np.ndarray:
+def squared_distances(a: np.ndarray, b: np.ndarray, b_squared: np.ndarray | None = None,
+                      scale: float = 1.0) -> np.ndarray:
     """[N, F] x [M, F] -> [N, M] squared Euclidean distances times ``scale`` (rounded as a
     multiplication afterwards would be); ``b_squared`` [M] is ``squared_norms(b)``, passed by
     callers that measure against the same ``b`` many times."""
@@ -72,7 +73,8 @@ def bin_seeds(samples: np.ndarray, bin_size: float, min_count: int) -> np.ndarra
     return ((bins[counts >= min_count] + 0.5) * bin_size).astype(samples.dtype)
 
 
-def mean_shift_modes(samples: np.ndarray, bandwidth: float, iterations: int, min_bin_count: int, min_support: int) -> np.ndarray:
+def mean_shift_modes(samples: np.ndarray, bandwidth: float, iterations: int, min_bin_count: int,
+                     min_support: int) -> np.ndarray:
     """Modes [M, F] of the Gaussian-kernel density of ``samples`` [S, F].
 
     A mode survives when at least ``min_support`` samples lie within one bandwidth of it;

@@ -1,6 +1,6 @@
 """The metric scale of the scaffold from the lighthouse parallax.
 
-With a relative depth prior, frame 0's prior fixes the scaffold's scale (PAPER_FACTS §1 step 0)
+With a relative depth prior, frame 0's prior fixes the scaffold's scale (docs/paper.md §1 step 0)
 only up to its unknown factor, while the device poses are metric. At a wrong global depth scale
 s the metric camera offsets (0.2-0.3 m of the sweep's radius) are too large or too small for the
 scene, and every overlapping pair sees a parallax inconsistency of about (1 - s_true / s) times
@@ -17,7 +17,13 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from lhgs.init.scaffold.global_alignment import FrameView, GlobalAlignment, GlobalAlignmentConfig, align_frames, pair_samples
+from lhgs.init.scaffold.global_alignment import (
+    FrameView,
+    GlobalAlignment,
+    GlobalAlignmentConfig,
+    align_frames,
+    pair_samples,
+)
 from lhgs.init.scaffold.pair_samples import PairSamples
 
 _GOLDEN = (np.sqrt(5.0) - 1.0) / 2.0
@@ -74,7 +80,8 @@ class MetricScale:
     pairs: int  # the frame pairs the inconsistency is taken over
 
 
-def estimate_metric_scale(views: list[FrameView], align_cfg: GlobalAlignmentConfig, cfg: MetricScaleConfig) -> MetricScale:
+def estimate_metric_scale(views: list[FrameView], align_cfg: GlobalAlignmentConfig,
+                          cfg: MetricScaleConfig) -> MetricScale:
     """The reference scale of ``views`` (capture order) that best agrees with the metric poses."""
     if cfg.fixed is not None:
         return MetricScale(cfg.fixed, align_frames(views, align_cfg, cfg.fixed), float("nan"), 0)
@@ -104,13 +111,16 @@ def estimate_metric_scale(views: list[FrameView], align_cfg: GlobalAlignmentConf
     log_s = min([log_s, grid[best]], key=profile)  # the refinement never ends worse than the grid
     found, value = solved[log_s]
     if at_frame0 - value < cfg.min_gain:
-        return MetricScale(1.0, start if search_cfg == align_cfg else align_frames(views, align_cfg), at_frame0, int(pairs.sum()))  # unobservable: frame 0's scale stands
+        # unobservable: frame 0's scale stands
+        return MetricScale(1.0, start if search_cfg == align_cfg else align_frames(views, align_cfg), at_frame0,
+                           int(pairs.sum()))
     # On the alignment's own samples the search's solution at the found scale is the alignment.
     alignment = found if search_cfg == align_cfg else align_frames(views, align_cfg, float(np.exp(log_s)))
     return MetricScale(float(np.exp(log_s)), alignment, value, int(pairs.sum()))
 
 
-def _inconsistency(samples: PairSamples, pairs: np.ndarray, solved: GlobalAlignment, align_cfg: GlobalAlignmentConfig, cfg: MetricScaleConfig) -> float:
+def _inconsistency(samples: PairSamples, pairs: np.ndarray, solved: GlobalAlignment, align_cfg: GlobalAlignmentConfig,
+                   cfg: MetricScaleConfig) -> float:
     """Mean over the pairs marked in ``pairs`` [P] of the pair's mean capped |log depth ratio|
     under ``solved``; a pair left without co-visible pixels (or a frame left unlinked) counts as
     fully inconsistent."""

@@ -71,7 +71,8 @@ class PairSamples:
         self.sampled = np.zeros(len(pairs))  # [P] frame i's sampled pixels, positive prior or not
         self.shapes = np.array([v.prior.shape for v in views], dtype=np.int64).reshape(-1, 2)  # [F, 2] (H, W)
         # [F] median positive prior (prior units), NaN: none; every alignment starts from it.
-        self.prior_median = np.array([np.median(v.prior[v.prior > 0]) if (v.prior > 0).any() else np.nan for v in views])
+        self.prior_median = np.array([np.median(v.prior[v.prior > 0]) if (v.prior > 0).any() else np.nan
+                                      for v in views])
         pair, prior_i, rotated, trans, intrinsics, xy = [], [], [], [], [], []
         for k, (i, j) in enumerate(pairs):
             a, b = views[i], views[j]
@@ -80,7 +81,8 @@ class PairSamples:
             d_i = a.prior[rows, cols].ravel()
             self.sampled[k] = d_i.size
             keep = d_i > 0
-            rays = np.stack([(cols.ravel() + 0.5 - a.K[0, 2]) / a.K[0, 0], (rows.ravel() + 0.5 - a.K[1, 2]) / a.K[1, 1], np.ones(d_i.size)], axis=1)[keep]
+            rays = np.stack([(cols.ravel() + 0.5 - a.K[0, 2]) / a.K[0, 0], (rows.ravel() + 0.5 - a.K[1, 2]) / a.K[1, 1],
+                             np.ones(d_i.size)], axis=1)[keep]
             relative = b.viewmat @ invert_rigid(a.viewmat)
             pair.append(np.full(int(keep.sum()), k))
             prior_i.append(d_i[keep])
@@ -96,7 +98,8 @@ class PairSamples:
         self.intrinsics = np.array(intrinsics).reshape(-1, 4)  # [P, 4] fx, fy, cx, cy of frame j (pixels)
         self.frame_i, self.frame_j = self.i[self.pair], self.j[self.pair]  # [N] frames of each sample
         self.q = self.rotated[:, 2].copy()  # [N] contiguous for the per-pass gathers
-        self.start = np.concatenate([[0], np.cumsum(np.bincount(self.pair, minlength=len(pairs)))]).astype(np.int64)  # [P + 1]
+        # [P + 1]
+        self.start = np.concatenate([[0], np.cumsum(np.bincount(self.pair, minlength=len(pairs)))]).astype(np.int64)
         # Inverse depth is affine in pixel coordinates on a plane: interpolating it is exact there,
         # whereas interpolated depth is biased the same way in every pair (depth is convex).
         height, width = self.shapes.max(0) if len(views) else (0, 0)
@@ -107,7 +110,8 @@ class PairSamples:
             self.valid[f, :h, :w] = v.prior > 0
             self.inverse[f, :h, :w][self.valid[f, :h, :w]] = 1.0 / v.prior[v.prior > 0]
 
-    def rows(self, scale: np.ndarray, shift: np.ndarray, gate: float, min_fraction: float, trans: np.ndarray, crease_rel: float) -> PairRows:
+    def rows(self, scale: np.ndarray, shift: np.ndarray, gate: float, min_fraction: float, trans: np.ndarray,
+             crease_rel: float) -> PairRows:
         """The samples frame j sees consistently under the scales and shifts [F] (depth = scale *
         prior + shift) and the pairs' relative translations ``trans`` [P, 3] (metres): relative
         depth difference at most ``gate``, landing where frame j's inverse prior is locally affine
@@ -116,18 +120,24 @@ class PairSamples:
         ``min_fraction`` of its sampled pixels (and 8) left is dropped whole."""
         pair = self.pair
         trans = np.ascontiguousarray(trans, np.float64)
-        ok, d_j, xy_j, grad_j = np.empty(pair.size, bool), np.empty(pair.size), np.empty((pair.size, 2)), np.empty((pair.size, 2))
-        _consistent_kernel(np.asarray(scale, np.float64), np.asarray(shift, np.float64), float(gate), pair, self.i, self.j, self.prior_i, self.rotated, trans, self.intrinsics, self.inverse, self.valid, self.shapes, float(crease_rel), ok, d_j, xy_j, grad_j)
+        ok, d_j, xy_j, grad_j = (np.empty(pair.size, bool), np.empty(pair.size), np.empty((pair.size, 2)),
+                                 np.empty((pair.size, 2)))
+        _consistent_kernel(np.asarray(scale, np.float64), np.asarray(shift, np.float64), float(gate), pair, self.i,
+                           self.j, self.prior_i, self.rotated, trans, self.intrinsics, self.inverse, self.valid,
+                           self.shapes, float(crease_rel), ok, d_j, xy_j, grad_j)
         kept = _kept_pairs(ok, self.start, np.maximum(min_fraction * self.sampled, 8))
         rows = np.flatnonzero(ok & kept[pair])  # the ok samples of kept pairs, in order
-        return PairRows(self.i, self.j, kept, pair[rows], self.frame_i[rows], self.frame_j[rows], self.q[rows], self.prior_i[rows], d_j[rows], trans[pair[rows], 2], self.xy_i[rows], xy_j[rows], grad_j[rows])
+        return PairRows(self.i, self.j, kept, pair[rows], self.frame_i[rows], self.frame_j[rows], self.q[rows],
+                        self.prior_i[rows], d_j[rows], trans[pair[rows], 2], self.xy_i[rows], xy_j[rows], grad_j[rows])
 
     def ratios(self, scale: np.ndarray, shift: np.ndarray, gate: float, min_fraction: float) -> PairRatios:
         """The log depth ratios of the samples ``rows`` keeps under the same arguments (NaN for
         the others), computed where each sample lands instead of gathered afterwards: what the
         global alignment's passes and the metric scale search's profile need."""
         log_ratio = np.empty(self.pair.size)
-        _ratio_kernel(np.asarray(scale, np.float64), np.asarray(shift, np.float64), float(gate), self.pair, self.i, self.j, self.prior_i, self.rotated, self.trans, self.intrinsics, self.inverse, self.valid, self.shapes, log_ratio)
+        _ratio_kernel(np.asarray(scale, np.float64), np.asarray(shift, np.float64), float(gate), self.pair, self.i,
+                      self.j, self.prior_i, self.rotated, self.trans, self.intrinsics, self.inverse, self.valid,
+                      self.shapes, log_ratio)
         kept = _drop_thin_pairs(log_ratio, self.start, np.maximum(min_fraction * self.sampled, 8))
         return PairRatios(kept, log_ratio, self.start)
 
@@ -136,7 +146,8 @@ class PairSamples:
 # spent 34 ms a pass on its two dozen full-length temporaries (docs/benchmarks.md). The pass is
 # memory-bound: the per-pair constants are read through each sample's pair, not copied per sample.
 @numba.njit(cache=True, parallel=True)
-def _consistent_kernel(scale, shift, gate, pair, pair_i, pair_j, prior_i, rotated, trans, intrinsics, inverse, valid, shapes, crease_rel, ok, d_j, xy_j, grad_j):
+def _consistent_kernel(scale, shift, gate, pair, pair_i, pair_j, prior_i, rotated, trans, intrinsics, inverse, valid,
+                       shapes, crease_rel, ok, d_j, xy_j, grad_j):
     """Writes ``ok`` [N] (sample n lands inside frame j, on a valid prior, within the relative
     depth ``gate``, its neighbours one pixel away inside the image and valid, off creases: see
     PairSamples.rows), ``d_j`` [N] (frame j's prior there, 1 where it has none), ``xy_j`` [N, 2]
@@ -147,7 +158,8 @@ def _consistent_kernel(scale, shift, gate, pair, pair_i, pair_j, prior_i, rotate
     for n in numba.prange(prior_i.size):
         p = pair[n]
         fj = pair_j[p]
-        ok[n], x, y, z, u, v, inv, z_j = _land(n, scale, shift, gate, pair, pair_i, pair_j, prior_i, rotated, trans, intrinsics, inverse, valid, shapes)
+        ok[n], x, y, z, u, v, inv, z_j = _land(n, scale, shift, gate, pair, pair_i, pair_j, prior_i, rotated, trans,
+                                               intrinsics, inverse, valid, shapes)
         d_j[n] = 1.0 / inv if np.isfinite(inv) else 1.0
         if ok[n]:
             # The differences need their neighbours inside the image (a clamped one sees no crease).
@@ -189,11 +201,13 @@ def _land(n, scale, shift, gate, pair, pair_i, pair_j, prior_i, rotated, trans, 
 
 
 @numba.njit(cache=True, parallel=True)
-def _ratio_kernel(scale, shift, gate, pair, pair_i, pair_j, prior_i, rotated, trans, intrinsics, inverse, valid, shapes, log_ratio):
+def _ratio_kernel(scale, shift, gate, pair, pair_i, pair_j, prior_i, rotated, trans, intrinsics, inverse, valid, shapes,
+                  log_ratio):
     """Writes ``log_ratio`` [N]: log(z / z_j) of each consistent sample (``_land``), NaN for the others.
     One log of the ratio, not a difference of two: the loop then runs in a third of the time."""
     for n in numba.prange(prior_i.size):
-        ok, _, _, z, _, _, _, z_j = _land(n, scale, shift, gate, pair, pair_i, pair_j, prior_i, rotated, trans, intrinsics, inverse, valid, shapes)
+        ok, _, _, z, _, _, _, z_j = _land(n, scale, shift, gate, pair, pair_i, pair_j, prior_i, rotated, trans,
+                                          intrinsics, inverse, valid, shapes)
         log_ratio[n] = np.log(z / z_j) if ok else np.nan
 
 

@@ -53,8 +53,10 @@ class ShiftConfig:
     max_nonpositive_share: float = 0.01
 
     def validate(self) -> None:
-        if self.iterations < 1 or self.pixel_step < 1 or self.huber_rel <= 0 or self.min_ray_spread < 0 or min(self.min_total_spread, self.min_reference_spread) <= 0:
-            raise ValueError("iterations and pixel_step must be >= 1, huber_rel, min_total_spread and min_reference_spread positive, min_ray_spread >= 0")
+        if (self.iterations < 1 or self.pixel_step < 1 or self.huber_rel <= 0 or self.min_ray_spread < 0
+                or min(self.min_total_spread, self.min_reference_spread) <= 0):
+            raise ValueError("iterations and pixel_step must be >= 1, huber_rel, min_total_spread and "
+                             "min_reference_spread positive, min_ray_spread >= 0")
         if not 0.0 <= self.max_nonpositive_share < 1.0:
             raise ValueError(f"max_nonpositive_share = {self.max_nonpositive_share}: must lie in [0, 1)")
 
@@ -71,7 +73,8 @@ class ShiftFit:
         return self.consistent and self.spread >= min_spread
 
 
-def fit_planar_shift(prior: np.ndarray, labels: np.ndarray, rays: np.ndarray, normals: np.ndarray, cfg: ShiftConfig) -> ShiftFit:
+def fit_planar_shift(prior: np.ndarray, labels: np.ndarray, rays: np.ndarray, normals: np.ndarray,
+                     cfg: ShiftConfig) -> ShiftFit:
     """Shift b of one frame's prior [P] from its plane segments ``labels`` [P] (-1: none), with
     camera rays [P, 3] (z = 1) and unit prior normals [P, 3] facing the camera."""
     found = oblique_plane_pixels(labels, rays, normals, cfg)

@@ -77,7 +77,8 @@ def lift_onto_plane(rays: np.ndarray, plane: Plane, min_cos: float) -> np.ndarra
     Near-parallel rays amplify any error of the plane into huge depths, hence the skip.
     """
     depth = np.empty(len(rays))
-    _lift_kernel(np.ascontiguousarray(rays, np.float64), rays @ plane.normal, float(plane.offset), float(min_cos), depth)
+    _lift_kernel(np.ascontiguousarray(rays, np.float64), rays @ plane.normal, float(plane.offset), float(min_cos),
+                 depth)
     return depth
 
 

@@ -29,7 +29,8 @@ class ScaffoldPoints:
         """[N, 3] world plane normals so far, NaN rows for points on no plane."""
         return self._normals[: self._count]
 
-    def add(self, lift: FrameLift, new: np.ndarray, rays: np.ndarray, viewmat: np.ndarray, colors: np.ndarray, frame: int) -> None:
+    def add(self, lift: FrameLift, new: np.ndarray, rays: np.ndarray, viewmat: np.ndarray, colors: np.ndarray,
+            frame: int) -> None:
         """Add a frame's newly observed pixels ``new`` [P] (bool) lifted to ``lift.depth``.
 
         rays [P, 3] camera rays (z = 1), viewmat [4, 4] OpenCV world-to-camera, colors [P, 3] sRGB.

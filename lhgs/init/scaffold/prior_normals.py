@@ -24,7 +24,8 @@ def _facing_kernel(normals_gl, rays, out):
     """Writes ``out`` [P, 3] (float64) from ``normals_gl`` [P, 3] and ``rays`` [P, 3]."""
     for p in range(normals_gl.shape[0]):
         # OpenGL -> OpenCV: y and z change sign (a 180-degree turn about x).
-        x, y, z = np.float64(normals_gl[p, 0]) * 1.0, np.float64(normals_gl[p, 1]) * -1.0, np.float64(normals_gl[p, 2]) * -1.0
+        x, y, z = (np.float64(normals_gl[p, 0]) * 1.0, np.float64(normals_gl[p, 1]) * -1.0,
+                   np.float64(normals_gl[p, 2]) * -1.0)
         norm = np.sqrt(x * x + y * y + z * z)
         norm = 1e-12 if norm < 1e-12 else norm  # a NaN norm stays NaN, as np.maximum keeps it
         x, y, z = x / norm, y / norm, z / norm

@@ -1,4 +1,4 @@
-"""Per-frame plane segmentation of a depth map and a normal map by mean-shift (PAPER_FACTS §1 step 2).
+"""Per-frame plane segmentation of a depth map and a normal map by mean-shift (docs/paper.md §1 step 2).
 
 The paper clusters "the estimated depth and the normal map" without giving the feature.
 Here each pixel is described by its plane parameters: the unit normal n and the plane's
@@ -63,12 +63,14 @@ class Segmentation:
         return int(self.labels.max()) + 1 if self.labels.size else 0
 
 
-def plane_features(points_cam: np.ndarray, normals_cam: np.ndarray, valid: np.ndarray, cfg: SegmentationConfig) -> np.ndarray:
+def plane_features(points_cam: np.ndarray, normals_cam: np.ndarray, valid: np.ndarray,
+                   cfg: SegmentationConfig) -> np.ndarray:
     """Scaled plane parameters [N, 4] (float32) of the ``valid`` [P] ones (N of them) of
     camera-frame points [P, 3] (metres) with unit normals [P, 3] that face the camera."""
     median_depth = max(float(np.median(points_cam[:, 2][valid])), 1e-12)
     features = np.empty((int(np.count_nonzero(valid)), 4), np.float32)
-    _features_kernel(np.ascontiguousarray(points_cam, np.float64), np.ascontiguousarray(normals_cam, np.float64), valid, cfg.normal_bandwidth, median_depth * cfg.offset_bandwidth, features)
+    _features_kernel(np.ascontiguousarray(points_cam, np.float64), np.ascontiguousarray(normals_cam, np.float64), valid,
+                     cfg.normal_bandwidth, median_depth * cfg.offset_bandwidth, features)
     return features
 
 
@@ -90,7 +92,8 @@ def _features_kernel(points, normals, valid, normal_bandwidth, offset_scale, fea
         k += 1
 
 
-def segment_planes(points_cam: np.ndarray, normals_cam: np.ndarray, valid: np.ndarray, cfg: SegmentationConfig) -> Segmentation:
+def segment_planes(points_cam: np.ndarray, normals_cam: np.ndarray, valid: np.ndarray,
+                   cfg: SegmentationConfig) -> Segmentation:
     """Plane labels [P] of a frame's pixels from camera-frame points [P, 3] (metres), unit
     normals [P, 3] facing the camera, and the mask [P] of pixels with a usable depth."""
     labels = np.full(valid.shape, -1, dtype=np.int64)

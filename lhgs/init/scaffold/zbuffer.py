@@ -19,7 +19,8 @@ class Projection:
     normals: np.ndarray  # [M, 3] its plane normal in camera axes, NaN rows: no plane
 
 
-def project_points(points_world: np.ndarray, normals_world: np.ndarray, viewmat: np.ndarray, K: np.ndarray, height: int, width: int, tolerance: float) -> Projection:
+def project_points(points_world: np.ndarray, normals_world: np.ndarray, viewmat: np.ndarray, K: np.ndarray, height: int,
+                   width: int, tolerance: float) -> Projection:
     """Project ``points_world`` [N, 3] with unit ``normals_world`` [N, 3] (NaN rows: no plane)
     through the OpenCV world-to-camera ``viewmat`` [4, 4] and intrinsics ``K`` [3, 3]. A point is
     visible when it is within (1 + tolerance) of its pixel's nearest depth."""
@@ -27,7 +28,8 @@ def project_points(points_world: np.ndarray, normals_world: np.ndarray, viewmat:
     # projection and z-buffer run in one compiled pass instead of a dozen [N, 3] temporaries.
     rotated = np.ascontiguousarray(points_world @ viewmat[:3, :3].T)
     depth = np.full(height * width, np.inf, dtype=np.float64)
-    index, pixel, uv, cam = _zbuffer_kernel(rotated, np.asarray(viewmat[:3, 3], np.float64), np.asarray(K, np.float64), height, width, float(tolerance), depth)
+    index, pixel, uv, cam = _zbuffer_kernel(rotated, np.asarray(viewmat[:3, 3], np.float64), np.asarray(K, np.float64),
+                                            height, width, float(tolerance), depth)
     normals = normals_world[index] @ viewmat[:3, :3].T
     return Projection(depth.reshape(height, width), pixel, uv, cam, normals)
 
@@ -58,12 +60,15 @@ def _zbuffer_kernel(rotated, trans, K, height, width, tolerance, depth):
     for c in range(count):
         if cam[c, 2] <= depth[pixel[c]] * (1.0 + tolerance):
             index[visible], pixel[visible] = index[c], pixel[c]
-            cam[visible, 0], cam[visible, 1], cam[visible, 2], uv[visible, 0], uv[visible, 1] = cam[c, 0], cam[c, 1], cam[c, 2], uv[c, 0], uv[c, 1]
+            cam[visible, 0], cam[visible, 1], cam[visible, 2], uv[visible, 0], uv[visible, 1] = (
+                cam[c, 0], cam[c, 1], cam[c, 2], uv[c, 0], uv[c, 1])
             visible += 1
     return index[:visible], pixel[:visible], uv[:visible], cam[:visible]
 
 
-def pair_with_prior(proj: Projection, K: np.ndarray, prior: np.ndarray, positive: np.ndarray, prior_normals: np.ndarray | None, min_incidence_cos: float, min_normal_cos: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def pair_with_prior(proj: Projection, K: np.ndarray, prior: np.ndarray, positive: np.ndarray,
+                    prior_normals: np.ndarray | None, min_incidence_cos: float,
+                    min_normal_cos: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The visible points of ``proj`` [M] that pair with a frame's ``prior`` [H, W] (positive where
     ``positive`` [H, W]): their flat pixel [M'], paired prior value [M'] and surface z-depth [M']
     (metres), in ``proj``'s order.
@@ -85,7 +90,9 @@ def pair_with_prior(proj: Projection, K: np.ndarray, prior: np.ndarray, positive
     check = prior_normals is not None
     normals = np.ascontiguousarray(prior_normals, np.float64) if check else np.zeros((0, 3))
     shape = np.array([prior.shape], np.int64)
-    count = _pair_kernel(proj.pixel, proj.uv, proj.cam, np.ascontiguousarray(proj.normals), np.asarray(K, np.float64), np.ascontiguousarray(prior, np.float64)[None], np.ascontiguousarray(positive)[None], shape, normals, check, float(min_incidence_cos), float(min_normal_cos), pixel, value, depth)
+    count = _pair_kernel(proj.pixel, proj.uv, proj.cam, np.ascontiguousarray(proj.normals), np.asarray(K, np.float64),
+                         np.ascontiguousarray(prior, np.float64)[None], np.ascontiguousarray(positive)[None], shape,
+                         normals, check, float(min_incidence_cos), float(min_normal_cos), pixel, value, depth)
     return pixel[:count], value[:count], depth[:count]
 
 
@@ -94,7 +101,8 @@ def pair_with_prior(proj: Projection, K: np.ndarray, prior: np.ndarray, positive
 # arithmetic is those array expressions' in their order, so the pairs are the same bit for bit
 # (tests/test_init_zbuffer.py).
 @numba.njit(cache=True, error_model="numpy")  # a zero n . d gives inf or NaN, as in numpy
-def _pair_kernel(pixel, uv, cam, normals, K, prior, positive, shape, prior_normals, check, min_cos, min_normal_cos, out_pixel, out_value, out_depth):
+def _pair_kernel(pixel, uv, cam, normals, K, prior, positive, shape, prior_normals, check, min_cos, min_normal_cos,
+                 out_pixel, out_value, out_depth):
     """Writes the pairs of points at flat ``pixel`` [M], sub-pixel ``uv`` [M, 2], camera position
     ``cam`` [M, 3] with plane ``normals`` [M, 3] (NaN: none) to ``out_*`` [M] and returns their
     count; ``prior`` and ``positive`` are [1, H, W], ``shape`` [1, 2]."""
@@ -109,7 +117,8 @@ def _pair_kernel(pixel, uv, cam, normals, K, prior, positive, shape, prior_norma
         if np.abs(n_dot_r) / np.sqrt(rx * rx + ry * ry + 1.0) > min_cos and centre > 0 and np.isfinite(centre):
             value, ok, depth = prior[0, row, col], positive[0, row, col], centre
             if check:
-                cos = normals[m, 0] * prior_normals[p, 0] + normals[m, 1] * prior_normals[p, 1] + normals[m, 2] * prior_normals[p, 2]
+                cos = (normals[m, 0] * prior_normals[p, 0] + normals[m, 1] * prior_normals[p, 1]
+                       + normals[m, 2] * prior_normals[p, 2])
                 ok = ok and not cos < min_normal_cos
         else:
             value, ok = bilinear_at(prior, positive, shape, 0, uv[m, 0], uv[m, 1])
@@ -126,12 +135,14 @@ def sample_bilinear(image: np.ndarray, valid: np.ndarray, uv: np.ndarray) -> tup
     return sample_bilinear_stack(image[None], valid[None], np.array([image.shape]), np.zeros(len(uv), np.int64), uv)
 
 
-def sample_bilinear_stack(images: np.ndarray, valid: np.ndarray, shapes: np.ndarray, frame: np.ndarray, uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def sample_bilinear_stack(images: np.ndarray, valid: np.ndarray, shapes: np.ndarray, frame: np.ndarray,
+                          uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``sample_bilinear`` of many images at once: sample m of ``images`` [F, H, W] (each padded
     from its own size ``shapes`` [F, 2] (H, W)) in image ``frame`` [M] at ``uv`` [M, 2]; a
     non-finite ``uv`` gives NaN, not valid."""
     value, ok = np.empty(len(frame)), np.empty(len(frame), bool)
-    _bilinear_kernel(images, valid, np.asarray(shapes, np.int64), np.asarray(frame, np.int64), np.asarray(uv, np.float64), value, ok)
+    _bilinear_kernel(images, valid, np.asarray(shapes, np.int64), np.asarray(frame, np.int64),
+                     np.asarray(uv, np.float64), value, ok)
     return value, ok
 
 
@@ -159,7 +170,8 @@ def bilinear_at(images, valid, shapes, f, u, v):
     y0 = min(max(int(np.floor(y)), 0), max(height - 2, 0))
     x1, y1 = min(x0 + 1, width - 1), min(y0 + 1, height - 1)
     fx, fy = x - x0, y - y0
-    value = (1 - fx) * (1 - fy) * images[f, y0, x0] + fx * (1 - fy) * images[f, y0, x1] + (1 - fx) * fy * images[f, y1, x0] + fx * fy * images[f, y1, x1]
+    value = ((1 - fx) * (1 - fy) * images[f, y0, x0] + fx * (1 - fy) * images[f, y0, x1]
+             + (1 - fx) * fy * images[f, y1, x0] + fx * fy * images[f, y1, x1])
     return value, valid[f, y0, x0] and valid[f, y0, x1] and valid[f, y1, x0] and valid[f, y1, x1]
 
 
@@ -169,4 +181,5 @@ def fill_gaps(depth: np.ndarray) -> np.ndarray:
     Points lifted from a neighbouring view land about one per pixel, leaving single-pixel
     gaps from rounding; filling them keeps those gaps from counting as newly observed.
     """
-    return cv2.erode(depth.astype(np.float32), np.ones((3, 3), np.uint8), borderType=cv2.BORDER_REPLICATE).astype(np.float64)
+    return cv2.erode(depth.astype(np.float32), np.ones((3, 3), np.uint8),
+                     borderType=cv2.BORDER_REPLICATE).astype(np.float64)

@@ -85,7 +85,8 @@ def match_frames(capture: Capture, frames: list[int], cfg: FeatureConfig, workdi
     _write_images(capture, frames, cfg.upscale, workdir / IMAGES)
     pycolmap.logging.minloglevel = 2  # COLMAP logs every image at INFO; keep runs quiet
     camera = colmap_camera(intr, cfg.upscale)
-    reader = pycolmap.ImageReaderOptions(camera_model=camera.model.name, camera_params=",".join(str(float(p)) for p in camera.params))
+    reader = pycolmap.ImageReaderOptions(camera_model=camera.model.name,
+                                         camera_params=",".join(str(float(p)) for p in camera.params))
     extraction = pycolmap.FeatureExtractionOptions()
     extraction.sift.max_num_features = cfg.max_num_features
     # One thread: threaded extraction and matching write the database in finishing order, so the
@@ -104,7 +105,8 @@ def match_frames(capture: Capture, frames: list[int], cfg: FeatureConfig, workdi
     # A fixed seed makes RANSAC, hence the whole init, repeatable run to run.
     verification.ransac.random_seed = 0
     if cfg.matcher == "exhaustive":
-        pycolmap.match_exhaustive(db_path, matching_options=matching, verification_options=verification, device=pycolmap.Device.cpu)
+        pycolmap.match_exhaustive(db_path, matching_options=matching, verification_options=verification,
+                                  device=pycolmap.Device.cpu)
     else:
         pairing = pycolmap.SequentialPairingOptions(overlap=cfg.sequential_overlap)
         pycolmap.match_sequential(db_path, matching_options=matching, pairing_options=pairing,
@@ -127,7 +129,8 @@ def colmap_camera(intr: Intrinsics, upscale: float) -> pycolmap.Camera:
     the first pixel centre at (0.5, 0.5), so pixel coordinates simply scale."""
     s = upscale
     pinhole = [intr.fx * s, intr.fy * s, intr.cx * s, intr.cy * s]
-    model, params = ("PINHOLE", pinhole) if intr.camera_model == "PINHOLE" else ("OPENCV", pinhole + list(intr.distortion))
+    model, params = (("PINHOLE", pinhole) if intr.camera_model == "PINHOLE"
+                     else ("OPENCV", pinhole + list(intr.distortion)))
     return pycolmap.Camera(model=model, width=round(intr.width * s), height=round(intr.height * s), params=params)
 
 
@@ -146,7 +149,8 @@ def _read_back(db_path: Path, workdir: Path, upscale: float) -> MatchedFeatures:
     db = pycolmap.Database.open(db_path)
     try:
         frame_of_image = {im.image_id: int(Path(im.name).stem) for im in db.read_all_images()}
-        keypoints = {frame_of_image[i]: db.read_keypoints(i)[:, :2].astype(np.float64) / upscale for i in frame_of_image}
+        keypoints = {frame_of_image[i]: db.read_keypoints(i)[:, :2].astype(np.float64) / upscale
+                     for i in frame_of_image}
         matches = {}
         for pair_id, geometry in zip(*db.read_two_view_geometries()):
             inliers = np.asarray(geometry.inlier_matches, dtype=np.int64).reshape(-1, 2)

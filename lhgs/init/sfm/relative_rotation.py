@@ -58,7 +58,8 @@ def estimate(xy_i: np.ndarray, xy_j: np.ndarray, focal_px: float, threshold_px: 
     """
     guesses = [_kabsch_ransac(xy_i, xy_j, _PARALLAX_PX / focal_px)]
     if len(xy_i) >= 5:
-        E, _ = cv2.findEssentialMat(xy_i, xy_j, np.eye(3), method=cv2.RANSAC, prob=0.999, threshold=threshold_px / focal_px)
+        E, _ = cv2.findEssentialMat(xy_i, xy_j, np.eye(3), method=cv2.RANSAC, prob=0.999,
+                                    threshold=threshold_px / focal_px)
         if E is not None and E.shape == (3, 3):
             R1, R2, _ = cv2.decomposeEssentialMat(E)
             guesses += [R1, R2]
@@ -78,7 +79,8 @@ def estimate(xy_i: np.ndarray, xy_j: np.ndarray, focal_px: float, threshold_px: 
     return best_R, best_inliers
 
 
-def _consistent(rotvec: np.ndarray, xy_i: np.ndarray, xy_j: np.ndarray, focal_px: float, threshold_px: float) -> np.ndarray:
+def _consistent(rotvec: np.ndarray, xy_i: np.ndarray, xy_j: np.ndarray, focal_px: float,
+                threshold_px: float) -> np.ndarray:
     """Mask [K] of correspondences within the Sampson threshold and in front of both
     cameras (two-view triangulation at unit radius: the radius only scales depths)."""
     R = Rotation.from_rotvec(rotvec).as_matrix()

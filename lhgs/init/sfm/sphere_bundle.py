@@ -39,7 +39,8 @@ class Observations:
     px: np.ndarray  # [M, 2] pixel coordinates under the camera matrix passed alongside
 
 
-def reprojection_px(rotations: np.ndarray, points: np.ndarray, obs: Observations, radius_m: float, K: np.ndarray) -> np.ndarray:
+def reprojection_px(rotations: np.ndarray, points: np.ndarray, obs: Observations, radius_m: float,
+                    K: np.ndarray) -> np.ndarray:
     """Residuals [M, 2] (pixels) of the observations under rotations [F, 3, 3] and points [T, 3]."""
     return project(rotations[obs.camera], points[obs.track], radius_m, K) - obs.px
 

@@ -51,8 +51,10 @@ class SphereSolverConfig:
     def validate(self) -> None:
         if self.inlier_threshold_px <= 0 or self.ba_loss_scale_px <= 0 or self.min_tri_angle_deg < 0:
             raise ValueError("inlier_threshold_px and ba_loss_scale_px must be > 0, min_tri_angle_deg >= 0")
-        if self.min_pair_inliers < 5 or self.min_registration_inliers < 3 or self.ba_rounds < 1 or self.max_ba_iterations < 1:
-            raise ValueError("min_pair_inliers >= 5, min_registration_inliers >= 3, ba_rounds >= 1, max_ba_iterations >= 1")
+        if (self.min_pair_inliers < 5 or self.min_registration_inliers < 3 or self.ba_rounds < 1
+                or self.max_ba_iterations < 1):
+            raise ValueError("min_pair_inliers >= 5, min_registration_inliers >= 3, ba_rounds >= 1, "
+                             "max_ba_iterations >= 1")
 
 
 @dataclass
@@ -121,7 +123,8 @@ def register_frame(recon: SphereReconstruction, frame: int, xy: dict[int, np.nda
     if len(kp_q) < cfg.min_registration_inliers:
         return None
     other, m_o, m_q = best_pair[1]
-    R_oq, _ = relative_rotation.estimate(xy[other][m_o], xy[frame][m_q], float(np.mean(focal_px)), cfg.inlier_threshold_px)
+    R_oq, _ = relative_rotation.estimate(xy[other][m_o], xy[frame][m_q], float(np.mean(focal_px)),
+                                         cfg.inlier_threshold_px)
     obs = Observations(np.zeros(len(kp_q), dtype=np.int64), np.arange(len(kp_q)), xy[frame][kp_q] * focal_px)
     K, X = _focal_K(focal_px), recon.points[tracks]
 
@@ -137,7 +140,8 @@ def register_frame(recon: SphereReconstruction, frame: int, xy: dict[int, np.nda
     return Rotation.from_rotvec(fit.x).as_matrix(), n_inliers
 
 
-def _rays(tracks: Tracks, xy: dict[int, np.ndarray], rotations: np.ndarray, radius_m: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _rays(tracks: Tracks, xy: dict[int, np.ndarray], rotations: np.ndarray,
+          radius_m: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """World origins [M, 3], unit directions [M, 3] and track ids [M] of the observation rays."""
     bearings = np.column_stack([_normalised(tracks, xy), np.ones(len(tracks.frame))])
     R = rotations[tracks.frame]
@@ -147,7 +151,8 @@ def _rays(tracks: Tracks, xy: dict[int, np.ndarray], rotations: np.ndarray, radi
 
 
 def _drop_outliers(tracks: Tracks, points: np.ndarray, xy: dict[int, np.ndarray], rotations: np.ndarray,
-                   radius_m: float, focal_px: np.ndarray, cfg: SphereSolverConfig) -> tuple[Tracks, np.ndarray, np.ndarray]:
+                   radius_m: float, focal_px: np.ndarray,
+                   cfg: SphereSolverConfig) -> tuple[Tracks, np.ndarray, np.ndarray]:
     """Keep observations in front of their camera and within the inlier threshold, then
     tracks with two or more of them and a wide enough triangulation angle."""
     obs = Observations(tracks.frame, tracks.track, _pixels(tracks, xy, focal_px))

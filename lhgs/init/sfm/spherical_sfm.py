@@ -64,7 +64,8 @@ class SphericalSfmInit:
         with tempfile.TemporaryDirectory(prefix="lhgs_sphere_") as tmp:
             matched = match_frames(capture, list(range(len(capture))), self.features, Path(tmp))
         xy = {f: normalized_keypoints(kp, intr) for f, kp in matched.keypoints.items()}
-        recon = reconstruct(xy, matched.matches, train, len(capture), focal_px, radius, device[train[0], :3, :3], self.solver)
+        recon = reconstruct(xy, matched.matches, train, len(capture), focal_px, radius, device[train[0], :3, :3],
+                            self.solver)
         n_structure = 0 if recon is None else int(recon.registered.sum())
         if recon is None or n_structure < 3 or len(recon.points) < self.min_points:
             n_points = 0 if recon is None else len(recon.points)

@@ -18,7 +18,7 @@ class Tracks:
     track: np.ndarray  # [M] int64 track id
     num_tracks: int
 
-    def subset(self, keep_obs: np.ndarray) -> tuple["Tracks", np.ndarray]:
+    def subset(self, keep_obs: np.ndarray) -> tuple[Tracks, np.ndarray]:
         """The observations where ``keep_obs`` [M] is true, tracks left with fewer than
         two observations dropped and the rest renumbered in order; also returns the old
         ids [T'] of the surviving tracks (new id k was old id ``kept[k]``)."""

@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 
-def triangulate_rays(origins: np.ndarray, dirs: np.ndarray, track: np.ndarray, num_tracks: int) -> tuple[np.ndarray, np.ndarray]:
+def triangulate_rays(origins: np.ndarray, dirs: np.ndarray, track: np.ndarray,
+                     num_tracks: int) -> tuple[np.ndarray, np.ndarray]:
     """Least-squares intersection of each track's rays, and its triangulation angle.
 
     origins [M, 3] metres and unit dirs [M, 3] of the observation rays, track [M] ids.

@@ -51,7 +51,6 @@ from lhgs.init.scaffold.warp.planarity import Planarity, PlaneSamples
 from lhgs.init.scaffold.warp.unknowns import CENTRE, HEAD, LOG_SCALE, SHIFT
 
 
-
 @dataclass(frozen=True)
 class WarpAlignmentConfig:
     # Warp nodes across and down the image: 4 x 3 follow a warp of up to a cycle per image width
@@ -95,7 +94,7 @@ class WarpAlignmentConfig:
     # Prior std of the mean log scale of all frames about the start's (0.1 %).
     gauge_sigma: float = 0.001
     # RMS drift of the device camera centre per second (metres), the prior of the centre
-    # corrections between consecutive training frames. ARKit drifts about 2 cm/s (PAPER_FACTS,
+    # corrections between consecutive training frames. ARKit drifts about 2 cm/s (docs/paper.md §5,
     # the generator's default), but along a frame's axis a correction also takes up its shift's
     # error (the two add the same constant to its pairs' depths), so the prior is set below the
     # device's rate: 1.25 cm/s, the best of the rates measured over four generator seeds (on the
@@ -122,7 +121,9 @@ class WarpAlignmentConfig:
     def validate(self) -> None:
         if min(self.nodes_x, self.nodes_y, self.pixel_stride, self.plane_pixel_step, self.rounds) < 1 or self.steps < 0:
             raise ValueError("nodes_x, nodes_y, pixel_stride, plane_pixel_step and rounds must be >= 1, steps >= 0")
-        require_positive(self, "crease_rel", "gate_rel", "residual_sigma", "samples_per_pair", "warp_sigma", "warp_step_sigma", "shift_sigma_rel", "gauge_sigma", "centre_drift_m_per_s", "frame_interval_s", "planarity_sigma", "samples_per_segment", "shift_release_rel")
+        require_positive(self, "crease_rel", "gate_rel", "residual_sigma", "samples_per_pair", "warp_sigma",
+                         "warp_step_sigma", "shift_sigma_rel", "gauge_sigma", "centre_drift_m_per_s",
+                         "frame_interval_s", "planarity_sigma", "samples_per_segment", "shift_release_rel")
 
 
 @dataclass
@@ -148,14 +149,17 @@ class WarpedAlignment:
         return out
 
 
-def refine_with_warps(views: list[FrameView], solved: GlobalAlignment, align_cfg: GlobalAlignmentConfig, cfg: WarpAlignmentConfig, times_s: np.ndarray | None = None, segments: list[PlaneSamples] | None = None, fix_reference: bool = False) -> WarpedAlignment:
+def refine_with_warps(views: list[FrameView], solved: GlobalAlignment, align_cfg: GlobalAlignmentConfig,
+                      cfg: WarpAlignmentConfig, times_s: np.ndarray | None = None,
+                      segments: list[PlaneSamples] | None = None, fix_reference: bool = False) -> WarpedAlignment:
     """The joint refinement of ``solved`` (frames in capture order, taken at ``times_s`` [F]
     seconds; None: ``frame_interval_s`` apart) with a warp and a centre correction per frame;
     ``segments``: the frames' plane pixels, kept flat (lhgs.init.scaffold.warp.planarity).
     ``fix_reference``: frame 0's depth is the scaffold's reference as it is (its scale, shift
     and warp held; the paper's step 0) instead of the gauge holding the frames' mean depth."""
     count = len(views)
-    grids = [WarpGrid.of_image(v.K, *v.prior.shape, cfg.nodes_x, cfg.nodes_y) for v in views]  # a frame may have its own intrinsics
+    # a frame may have its own intrinsics
+    grids = [WarpGrid.of_image(v.K, *v.prior.shape, cfg.nodes_x, cfg.nodes_y) for v in views]
     grid = grids[0]  # the node layout, common to all frames
     size = HEAD + grid.size
     samples = pair_samples(views, replace(align_cfg, pixel_stride=cfg.pixel_stride))
@@ -165,7 +169,8 @@ def refine_with_warps(views: list[FrameView], solved: GlobalAlignment, align_cfg
     x[:, LOG_SCALE] = np.log(np.where(linked, solved.scale, 1.0))
     x[:, SHIFT] = np.where(linked, solved.shift / np.where(linked, solved.scale, 1.0), 0.0)
     times = cfg.frame_interval_s * np.arange(count) if times_s is None else np.asarray(times_s, np.float64)
-    prior = _Priors(np.array([v.planar_shift for v in views]), samples.prior_median, grid, cfg, x, linked, times, not fix_reference)
+    prior = _Priors(np.array([v.planar_shift for v in views]), samples.prior_median, grid, cfg, x, linked, times,
+                    not fix_reference)
     free = np.repeat(linked, size).reshape(count, size)
     free[0, LOG_SCALE] = False  # frame 0's scale is the scaffold's
     free[0, CENTRE] = False  # and its centre the device's: the corrections are relative to it
@@ -174,19 +179,23 @@ def refine_with_warps(views: list[FrameView], solved: GlobalAlignment, align_cfg
     if not cfg.correct_centres:
         free[:, CENTRE] = False
     free = free.ravel()
-    planarity = [Planarity(segments, grids, cfg.planarity_sigma, cfg.samples_per_segment, SHIFT, HEAD)] if segments else []
+    planarity = ([Planarity(segments, grids, cfg.planarity_sigma, cfg.samples_per_segment, SHIFT, HEAD)]
+                 if segments else [])
     for r in range(cfg.rounds):
         alpha = np.exp(x[:, LOG_SCALE])
-        rows = samples.rows(alpha, alpha * x[:, SHIFT], cfg.gate_rel, align_cfg.min_pair_fraction, geometry.trans(x[:, CENTRE]), cfg.crease_rel)
+        rows = samples.rows(alpha, alpha * x[:, SHIFT], cfg.gate_rel, align_cfg.min_pair_fraction,
+                            geometry.trans(x[:, CENTRE]), cfg.crease_rel)
         data = PairTerm(rows, linked, grids, geometry, x, cfg.samples_per_pair, cfg.residual_sigma)
         x = _levenberg_marquardt(x, [data, prior, *planarity], prior, free, cfg.steps)
         if r == 0 and cfg.rounds > 1:
-            x = _release_contradicted_shifts(x, data, prior, free.reshape(x.shape), samples.prior_median, cfg.shift_release_rel)
+            x = _release_contradicted_shifts(x, data, prior, free.reshape(x.shape), samples.prior_median,
+                                             cfg.shift_release_rel)
     scale = np.where(linked, np.exp(x[:, LOG_SCALE]), np.nan)
     return WarpedAlignment(scale, np.where(linked, x[:, SHIFT], np.nan), x[:, HEAD:].copy(), x[:, CENTRE].copy(), grids)
 
 
-def _release_contradicted_shifts(x: np.ndarray, data: PairTerm, prior: _Priors, free: np.ndarray, median: np.ndarray, tolerance_rel: float) -> np.ndarray:
+def _release_contradicted_shifts(x: np.ndarray, data: PairTerm, prior: _Priors, free: np.ndarray, median: np.ndarray,
+                                 tolerance_rel: float) -> np.ndarray:
     """x [F, U] with the shift prior dropped from every frame whose pairs contradict it by more
     than ``tolerance_rel`` of its median prior ``median`` [F] (``WarpAlignmentConfig.shift_release_rel``),
     and such a frame's shift moved to where its pairs want it. ``free`` [F, U]: the unknowns."""
@@ -233,7 +242,8 @@ class _Priors:
     """The quadratic priors, as one constant Hessian [U, U] about a mean: the shifts, the warps,
     the centre random walk and the gauge."""
 
-    def __init__(self, planar: np.ndarray, median: np.ndarray, grid: WarpGrid, cfg: WarpAlignmentConfig, start: np.ndarray, linked: np.ndarray, times_s: np.ndarray, hold_mean_depth: bool):
+    def __init__(self, planar: np.ndarray, median: np.ndarray, grid: WarpGrid, cfg: WarpAlignmentConfig,
+                 start: np.ndarray, linked: np.ndarray, times_s: np.ndarray, hold_mean_depth: bool):
         count, size = start.shape
         self.count, self.size = count, size
         self.hessian = np.zeros((count * size, count * size))

@@ -59,7 +59,8 @@ class WarpGrid:
         for y in range(self.nodes_y):
             for x in range(self.nodes_x):
                 k = y * self.nodes_x + x
-                for other in ([k + 1] if x + 1 < self.nodes_x else []) + ([k + self.nodes_x] if y + 1 < self.nodes_y else []):
+                for other in (([k + 1] if x + 1 < self.nodes_x else [])
+                              + ([k + self.nodes_x] if y + 1 < self.nodes_y else [])):
                     row = np.zeros(self.size)
                     row[k], row[other] = -1.0, 1.0
                     rows.append(row)

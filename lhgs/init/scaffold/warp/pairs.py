@@ -17,8 +17,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from lhgs.init.scaffold.global_alignment import FrameView
 from lhgs.init.huber import huber_cost, huber_weights
+from lhgs.init.scaffold.global_alignment import FrameView
 from lhgs.init.scaffold.pair_samples import PairRows, PairSamples
 from lhgs.init.scaffold.warp.field import WarpGrid
 from lhgs.init.scaffold.warp.unknowns import CENTRE, CENTRE_START, HEAD, LOG_SCALE, SHIFT
@@ -54,9 +54,11 @@ class PairTerm:
     and where each sample landed, to move it with the centre corrections to first order.
     ``samples_per_pair`` and ``residual_sigma``: see WarpAlignmentConfig."""
 
-    def __init__(self, rows: PairRows, linked: np.ndarray, grids: list[WarpGrid], geometry: PairGeometry, x: np.ndarray, samples_per_pair: float, residual_sigma: float):
+    def __init__(self, rows: PairRows, linked: np.ndarray, grids: list[WarpGrid], geometry: PairGeometry, x: np.ndarray,
+                 samples_per_pair: float, residual_sigma: float):
         keep = np.flatnonzero(linked[rows.frame_i] & linked[rows.frame_j])
-        self.fi, self.fj, self.q, self.d_i, self.d_j = rows.frame_i[keep], rows.frame_j[keep], rows.q[keep], rows.prior_i[keep], rows.prior_j[keep]
+        self.fi, self.fj, self.q, self.d_i, self.d_j = (rows.frame_i[keep], rows.frame_j[keep], rows.q[keep],
+                                                        rows.prior_i[keep], rows.prior_j[keep])
         pair = rows.pair[keep]
         rot_j = geometry.rot_j[pair]  # [N, 3, 3] frame j's rotation, world to camera
         self.axis = np.ascontiguousarray(rot_j[:, 2])  # [N, 3] frame j's view axis in world axes
@@ -79,7 +81,8 @@ class PairTerm:
         self.prior_jac = np.einsum("nk,nkc,ncw->nw", rows.grad_j[keep], pixel_jac, rot_j)
 
     def _arrays(self) -> tuple:
-        return (self.fi, self.fj, self.q, self.d_i, self.d_j, self.tz, self.axis, self.prior_jac, self.start, self.index_i, self.bil_i, self.index_j, self.bil_j)
+        return (self.fi, self.fj, self.q, self.d_i, self.d_j, self.tz, self.axis, self.prior_jac, self.start,
+                self.index_i, self.bil_i, self.index_j, self.bil_j)
 
     def residuals(self, x: np.ndarray) -> np.ndarray:
         """[N] log depth ratios at x [F, U]; 10 Huber thresholds where one is not finite."""
@@ -127,7 +130,8 @@ def _residuals_kernel(x, fi, fj, q, d_i, d_j, tz, axis, prior_jac, start, index_
 
 
 @numba.njit(cache=True)
-def _gauss_newton_kernel(x, fi, fj, q, d_i, d_j, tz, axis, prior_jac, start, index_i, bil_i, index_j, bil_j, weight, hessian, gradient):
+def _gauss_newton_kernel(x, fi, fj, q, d_i, d_j, tz, axis, prior_jac, start, index_i, bil_i, index_j, bil_j, weight,
+                         hessian, gradient):
     """Adds every sample's Gauss-Newton terms, weighted by ``weight`` [N] (the IRLS weights), to
     ``hessian`` [U, U] and ``gradient`` [U]: its 18 derivatives, by frame i's then frame j's unknowns (log scale,
     shift, centre, 4 warp nodes). A sample without a finite ratio adds nothing."""
@@ -135,7 +139,8 @@ def _gauss_newton_kernel(x, fi, fj, q, d_i, d_j, tz, axis, prior_jac, start, ind
     cols = np.empty(18, np.int64)
     vals = np.empty(18)
     for n in range(fi.size):
-        r, carried, total, prior_j = _sample(n, x, fi, fj, q, d_i, d_j, tz, axis, prior_jac, start, index_i, bil_i, index_j, bil_j)
+        r, carried, total, prior_j = _sample(n, x, fi, fj, q, d_i, d_j, tz, axis, prior_jac, start, index_i, bil_i,
+                                             index_j, bil_j)
         if not np.isfinite(r):
             continue
         share = carried / total  # d r / d log(carried)

@@ -42,7 +42,8 @@ class Planarity:
     one compiled pass evaluates them: a Python loop over a few hundred small segments cost ten
     times the arithmetic."""
 
-    def __init__(self, segments: list[PlaneSamples], grids: list[WarpGrid], sigma: float, samples_per_segment: float, shift_col: int, node_col: int):
+    def __init__(self, segments: list[PlaneSamples], grids: list[WarpGrid], sigma: float, samples_per_segment: float,
+                 shift_col: int, node_col: int):
         self.sigma = sigma
         self.shift_col, self.node_col = shift_col, node_col
         counts = np.array([len(seg.prior) for seg in segments], np.int64)
@@ -50,16 +51,19 @@ class Planarity:
         self.frame = np.array([seg.frame for seg in segments], np.int64)  # [S]
         self.prior = np.concatenate([seg.prior for seg in segments]).astype(np.float64)  # [N]
         # [N, 3] per segment, an orthonormal basis of the span of (x, y, 1) over its samples
-        self.basis = np.concatenate([np.linalg.qr(np.column_stack([seg.xy, np.ones(len(seg.prior))]))[0] for seg in segments])
+        self.basis = np.concatenate([np.linalg.qr(np.column_stack([seg.xy, np.ones(len(seg.prior))]))[0]
+                                     for seg in segments])
         bilinear = [grids[seg.frame].bilinear(seg.xy) for seg in segments]
         self.index = np.concatenate([b[0] for b in bilinear])  # [N, 4] warp node of each bilinear weight
         self.bilinear = np.concatenate([b[1] for b in bilinear])  # [N, 4]
-        self.weight = np.repeat(samples_per_segment / counts / sigma**2, counts)  # [N] each sample's share of its segment
+        # [N] each sample's share of its segment
+        self.weight = np.repeat(samples_per_segment / counts / sigma**2, counts)
 
     def _residuals(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """At x [F, U]: residuals [N], corrected inverse depths y [N] and each segment's mean y [S]."""
         r, y, mean = np.empty(len(self.prior)), np.empty(len(self.prior)), np.empty(len(self.frame))
-        _residual_kernel(self.bounds, self.frame, self.prior, self.basis, self.index, self.bilinear, np.ascontiguousarray(x, np.float64), self.shift_col, self.node_col, r, y, mean)
+        _residual_kernel(self.bounds, self.frame, self.prior, self.basis, self.index, self.bilinear,
+                         np.ascontiguousarray(x, np.float64), self.shift_col, self.node_col, r, y, mean)
         return r, y, mean
 
     def cost(self, x: np.ndarray) -> float:
@@ -69,7 +73,9 @@ class Planarity:
         """Adds the Gauss-Newton terms (IRLS weights, the mean held) to ``hessian`` [U, U] and ``gradient`` [U]."""
         r, y, mean = self._residuals(x)
         w = self.weight * huber_weights(np.abs(r), self.sigma)
-        _gauss_newton_kernel(self.bounds, self.frame, self.prior, self.basis, self.index, self.bilinear, np.ascontiguousarray(x, np.float64), self.shift_col, self.node_col, r, y, mean, w, hessian, gradient)
+        _gauss_newton_kernel(self.bounds, self.frame, self.prior, self.basis, self.index, self.bilinear,
+                             np.ascontiguousarray(x, np.float64), self.shift_col, self.node_col, r, y, mean, w, hessian,
+                             gradient)
 
 
 @numba.njit(cache=True)
@@ -94,7 +100,8 @@ def _residual_kernel(bounds, frame, prior, basis, index, bilinear, x, shift_col,
 
 
 @numba.njit(cache=True)
-def _gauss_newton_kernel(bounds, frame, prior, basis, index, bilinear, x, shift_col, node_col, r, y, mean, w, hessian, gradient):
+def _gauss_newton_kernel(bounds, frame, prior, basis, index, bilinear, x, shift_col, node_col, r, y, mean, w, hessian,
+                         gradient):
     """Adds, per segment, J^T W J to ``hessian`` [F U, F U] and J^T W r to ``gradient`` [F U] over
     its frame's shift and nodes, J the residuals' Jacobian with the mean held: d y / d (b, nodes)
     projected off the basis span, over the mean."""
@@ -118,7 +125,8 @@ def _gauss_newton_kernel(bounds, frame, prior, basis, index, bilinear, x, shift_
         for i in range(lo, hi):
             row = i - lo
             for c in range(m):
-                jac[c] = (raw[row, c] - basis[i, 0] * span[0, c] - basis[i, 1] * span[1, c] - basis[i, 2] * span[2, c]) / mean[k]
+                jac[c] = (raw[row, c] - basis[i, 0] * span[0, c] - basis[i, 1] * span[1, c]
+                          - basis[i, 2] * span[2, c]) / mean[k]
             for c in range(m):
                 wc = w[i] * jac[c]
                 grad[c] += wc * r[i]
