@@ -26,6 +26,7 @@ DEMO := runs/demo
 demo: setup
 	$(BIN)/lhgs sweep ablations/demo.toml --out $(DEMO)
 	$(BIN)/lhgs report $(DEMO) --out $(DEMO)/report
+	@cat $(DEMO)/report/psnr_ttr.md
 
 # ruff, configured in pyproject.toml: pyflakes' checks (undefined and unused names), import
 # order, line length and a few bug patterns. It reports and never rewrites (no --fix here).
