@@ -78,8 +78,7 @@ def select(mode: str) -> None:
     """
     if mode not in MODES:
         raise NumericsError(f"numerics = {mode!r}: expected one of {', '.join(MODES)}")
-    for name in filter(None, os.environ.pop(_ENV_PINNED, "").split(",")):
-        os.environ.pop(name, None)
+    _drop_pins()
     os.environ[ENV_MODE] = mode
     if mode == "native":
         return
@@ -106,14 +105,19 @@ def for_children(mode: str) -> Iterator[None]:
     """Within the block, processes started from this one compute in ``mode`` (their ``import lhgs``
     pins it); this process's own libraries keep the mode they started in."""
     saved = dict(os.environ)
-    for name in filter(None, os.environ.pop(_ENV_PINNED, "").split(",")):
-        os.environ.pop(name, None)
+    _drop_pins()
     os.environ[ENV_MODE] = mode
     try:
         yield
     finally:
         os.environ.clear()
         os.environ.update(saved)
+
+
+def _drop_pins() -> None:
+    """Unset the variables an earlier ``select`` set (a user's own settings stay)."""
+    for name in filter(None, os.environ.pop(_ENV_PINNED, "").split(",")):
+        os.environ.pop(name, None)
 
 
 def _pin(name: str, value: str) -> bool:
