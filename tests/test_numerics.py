@@ -3,6 +3,7 @@ kernels' thread count, and (on an AVX-512 host) equal to a run where AVX-512 doe
 
 from __future__ import annotations
 
+import fcntl
 import json
 import os
 import shutil
@@ -99,6 +100,18 @@ def test_numba_compiles_for_the_pinned_cpu():
 def test_native_and_reproducible_builds_have_their_own_names():
     assert cpu_extension.build_name("native") != cpu_extension.build_name("reproducible")
     assert "-march=native" in cpu_extension.compile_flags("native")
+
+
+def test_a_lock_left_by_a_killed_build_does_not_block_the_next(tmp_path):
+    from torch.utils.file_baton import FileBaton
+
+    (tmp_path / "lock").touch()  # what torch's builder leaves when its process is killed
+    with cpu_extension.build_guard(tmp_path):
+        assert FileBaton(str(tmp_path / "lock")).try_acquire()  # torch's build goes ahead
+        with open(tmp_path / "build.flock") as other, pytest.raises(BlockingIOError):
+            fcntl.flock(other, fcntl.LOCK_EX | fcntl.LOCK_NB)  # a second builder waits its turn
+    with open(tmp_path / "build.flock") as other:
+        fcntl.flock(other, fcntl.LOCK_EX | fcntl.LOCK_NB)  # released on leaving
 
 
 def test_the_command_line_asks_for_a_mode_with_set():

@@ -6,10 +6,17 @@ the same instructions; its build name carries the level and the compiler version
 mode it is compiled with ``-march=native`` and its name carries a hash of this CPU's model and
 flags, so a cache shared between machines keeps one build per CPU kind.
 The build directory is ``$TORCH_EXTENSIONS_DIR`` when set, else ``~/.cache/lhgs``.
+
+torch's builder marks a build in progress with a ``lock`` file that a killed build leaves behind,
+and every later load then waits on it forever. Builds here are serialised by an OS file lock
+instead (released when its process dies, however it dies); whoever holds it knows that a
+``lock`` file left in the folder is stale and removes it.
 """
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import functools
 import os
 import re
@@ -91,16 +98,29 @@ def load() -> ModuleType:
     name = build_name()
     directory = build_dir() / name
     directory.mkdir(exist_ok=True)
-    module = load_extension(
-        name=name,
-        sources=[str(CSRC / s) for s in SOURCES],
-        extra_cflags=list(compile_flags()),
-        extra_ldflags=list(LD_FLAGS),
-        build_directory=str(directory),
-        verbose=False,
-    )
+    with build_guard(directory):
+        module = load_extension(
+            name=name,
+            sources=[str(CSRC / s) for s in SOURCES],
+            extra_cflags=list(compile_flags()),
+            extra_ldflags=list(LD_FLAGS),
+            build_directory=str(directory),
+            verbose=False,
+        )
     module.set_kernel_threads(numerics.kernel_threads())
     return module
+
+
+@contextlib.contextmanager
+def build_guard(directory: Path):
+    """Holds the build folder's OS lock; inside it, torch's own ``lock`` file can only be stale."""
+    with open(directory / "build.flock", "a") as handle:
+        fcntl.flock(handle, fcntl.LOCK_EX)
+        try:
+            (directory / "lock").unlink(missing_ok=True)
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
 
 
 def is_loaded() -> bool:
