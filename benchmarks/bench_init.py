@@ -6,7 +6,7 @@ init, with accuracy and completeness in ``extra_info``.
     # a Markdown table of the quality figures
 
 ``--ideal`` uses ``SynthConfig.ideal()`` (exact priors, no drift) in scenes of their own;
-``--priors LEVEL`` a prior-quality level (``lhgs.synth.prior_levels``; default ``typical``) and
+``--priors LEVEL`` a prior-quality level (``lhgs.synth.phone.prior_levels``; default ``typical``) and
 ``--prior-depth-space inverse`` inverse-depth priors, each in scenes of their own; ``--seed N``
 the generator's seed N (other sweep jitter, drift and prior errors; 0 is the default).
 
@@ -30,7 +30,7 @@ from lhgs.data.capture import Capture
 from lhgs.init.quality import init_quality
 from lhgs.registry import entries
 from lhgs.synth import SCENES, SynthConfig, generate
-from lhgs.synth.prior_levels import DEFAULT_LEVEL, PRIOR_LEVELS, with_prior_level
+from lhgs.synth.phone.prior_levels import DEFAULT_LEVEL, PRIOR_LEVELS, with_prior_level
 
 SCENE_NAMES = tuple(SCENES)
 INIT_NAMES = tuple(sorted(entries("init")))

@@ -20,10 +20,10 @@ import pytest
 import torch
 
 from lhgs.render.api import rasterize
-from lhgs.render.covariance import covariance_3d, quat_to_rotmat
-from lhgs.render.cpu import count_reference_evaluations, rasterize_to_pixels_cpu
-from lhgs.render.cpu_projection import project_pinhole_cpu
-from lhgs.render.projection import project_pinhole, world_to_camera
+from lhgs.render.camera.covariance import covariance_3d, quat_to_rotmat
+from lhgs.render.camera.pinhole import project_pinhole, world_to_camera
+from lhgs.render.cpu.projection import project_pinhole_cpu
+from lhgs.render.cpu.raster import count_reference_evaluations, rasterize_to_pixels_cpu
 from lhgs.render.raster_torch import rasterize_to_pixels_torch
 from peers import torch_tiles
 from render_workloads import Workload, make_scene

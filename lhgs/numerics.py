@@ -4,7 +4,7 @@ follows, so that a number in a table is the same number on another machine.
 ``reproducible`` (the default): every layer that picks code by the host CPU is held to one
 fixed level, x86-64-v3 (AVX2 + FMA) on x86 and the architecture's baseline elsewhere:
 
-- the compiled rasterizer is built for that level, never ``-march=native`` (lhgs.render.cpu_extension);
+- the compiled rasterizer is built for that level, never ``-march=native`` (lhgs.render.cpu.extension);
 - torch's kernel dispatch (``ATEN_CPU_CAPABILITY``), oneDNN's and MKL's instruction sets
   (MKL also in its conditional-reproducibility mode), numba's target CPU, NumPy's and
   OpenCV's run-time dispatch, and OpenBLAS's kernel choice where the host has not set one;
@@ -181,7 +181,7 @@ def apply_threads() -> None:
     kernels = kernel_threads()
     torch.set_num_threads(TORCH_THREADS if active() == "reproducible" else kernels)
     numba.set_num_threads(min(kernels, numba.config.NUMBA_NUM_THREADS))
-    from lhgs.render import cpu_extension
+    from lhgs.render.cpu import extension as cpu_extension
 
     if cpu_extension.is_loaded():
         cpu_extension.load().set_kernel_threads(kernels)
@@ -232,7 +232,7 @@ def _cpuinfo() -> list[str]:
 def _kernel_build() -> str | None:
     """The build this process loads (or would load: a run records its environment before its
     first render); None without a compiler."""
-    from lhgs.render import cpu_extension
+    from lhgs.render.cpu import extension as cpu_extension
 
     try:
         return cpu_extension.build_name()

@@ -28,7 +28,7 @@ _ENTRY_MODULES: dict[str, tuple[str, ...]] = {
     "pose": ("lhgs.pose",),
     "tone": ("lhgs.tone",),
     "regularizer": ("lhgs.regularizer",),
-    "backend": ("lhgs.render.backend_config",),
+    "backend": ("lhgs.render.backend.config",),
     "model": ("lhgs.model.gaussians", "lhgs.model.scaffold"),
 }
 

@@ -38,7 +38,7 @@ def test_thin_init_of_planar_points():
     assert g.scales[5, :2].tolist() == pytest.approx([math.sqrt(0.01 / 2)] * 2, rel=1e-5)
     assert g.scales[5, 2].item() == pytest.approx(1e-3)
     rot = GaussianModel.from_params(g, OptimConfig(), 1.0).quats[5]
-    from lhgs.render.covariance import quat_to_rotmat
+    from lhgs.render.camera.covariance import quat_to_rotmat
     assert quat_to_rotmat(rot[None])[0][:, 2].abs().tolist() == pytest.approx([0.0, 1.0, 0.0], abs=1e-6)
     assert torch.all(g.opacities == 0.4) and torch.all(g.sh0 == 0)
     # The isolated point: isotropic at its neighbour distance, as 3DGS.

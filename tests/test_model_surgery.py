@@ -11,7 +11,7 @@ import torch
 from lhgs.init.gaussians import GaussianParams
 from lhgs.model import surgery
 from lhgs.model.gaussians import GaussianModel, OptimConfig
-from lhgs.render.covariance import covariance_3d, quat_to_rotmat
+from lhgs.render.camera.covariance import covariance_3d, quat_to_rotmat
 
 
 def model_after_one_step(n: int = 5, seed: int = 0) -> GaussianModel:

@@ -18,7 +18,7 @@ import torch
 
 from lhgs import numerics
 from lhgs.errors import ConfigError
-from lhgs.render import cpu_extension
+from lhgs.render.cpu import extension as cpu_extension
 from tests.numerics_run import short_run
 from tests.train_scenes import smoke_capture
 

@@ -8,8 +8,8 @@ import pytest
 import torch
 
 from lhgs.errors import LhgsError
-from lhgs.render import cpu_extension
-from lhgs.render.cpu import count_reference_evaluations, rasterize_to_pixels_cpu
+from lhgs.render.cpu import extension as cpu_extension
+from lhgs.render.cpu.raster import count_reference_evaluations, rasterize_to_pixels_cpu
 from lhgs.render.raster_torch import rasterize_to_pixels_torch
 from tests.raster_scenes import RasterScene, bin_scene, random_scene
 

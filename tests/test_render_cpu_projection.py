@@ -6,9 +6,9 @@ import pytest
 import torch
 
 from lhgs.render.api import rasterize
-from lhgs.render.covariance import covariance_3d, quat_to_rotmat
-from lhgs.render.cpu_projection import project_pinhole_cpu
-from lhgs.render.projection import project_pinhole, world_to_camera
+from lhgs.render.camera.covariance import covariance_3d, quat_to_rotmat
+from lhgs.render.camera.pinhole import project_pinhole, world_to_camera
+from lhgs.render.cpu.projection import project_pinhole_cpu
 from tests.render_scenes import Scene, pinhole_Ks, random_scene, viewmat
 
 W, H = 96, 72

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 import torch
 
-from lhgs.render.cpu_tiles import isect_tiles_cpu
+from lhgs.render.cpu.tiles import isect_tiles_cpu
 from lhgs.render.tiles import TILE_SIZE, isect_offset_encode, isect_tiles, tile_grid
 
 

@@ -8,7 +8,7 @@ import pytest
 import torch
 
 from lhgs.render import rasterize
-from lhgs.render.sh import sh_to_rgb
+from lhgs.render.colour.sh import sh_to_rgb
 from tests.render_scenes import pinhole_Ks, random_scene, viewmat
 
 W, H = 40, 30

@@ -8,9 +8,9 @@ from __future__ import annotations
 import pytest
 import torch
 
-from lhgs.render.covariance import quat_to_rotmat
-from lhgs.render.normals import camera_normals
-from lhgs.render.normals_fused import camera_normals_fused
+from lhgs.render.camera.covariance import quat_to_rotmat
+from lhgs.render.colour.normals import camera_normals
+from lhgs.render.colour.normals_fused import camera_normals_fused
 
 N = 400
 

@@ -7,8 +7,8 @@ import math
 import pytest
 import torch
 
-from lhgs.render.covariance import covariance_3d, quat_to_rotmat
-from lhgs.render.projection import project_pinhole, world_to_camera
+from lhgs.render.camera.covariance import covariance_3d, quat_to_rotmat
+from lhgs.render.camera.pinhole import project_pinhole, world_to_camera
 from tests.render_scenes import pinhole_Ks, random_scene, viewmat
 
 torch_impl = pytest.importorskip("gsplat.cuda._torch_impl", reason="gsplat (pure-PyTorch reference) is not importable")

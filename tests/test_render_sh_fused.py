@@ -7,8 +7,8 @@ from __future__ import annotations
 import pytest
 import torch
 
-from lhgs.render.sh import sh_to_rgb
-from lhgs.render.sh_fused import sh_colors
+from lhgs.render.colour.sh import sh_to_rgb
+from lhgs.render.colour.sh_fused import sh_colors
 
 N = 300
 

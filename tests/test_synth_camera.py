@@ -11,9 +11,9 @@ from lhgs.data import Capture
 from lhgs.geometry.convention import c2w_gl_to_viewmat
 from lhgs.synth import SCENES, SweepConfig, SynthConfig, generate, render_view
 from lhgs.synth.config import DriftConfig
-from lhgs.synth.drift import apply_drift, drift_increments, drift_walk
+from lhgs.synth.phone.drift import apply_drift, drift_increments, drift_walk
+from lhgs.synth.phone.sweep import frame_interval_s, sweep_poses
 from lhgs.synth.srgb import srgb_to_linear
-from lhgs.synth.sweep import frame_interval_s, sweep_poses
 
 SIZE = dict(width=80, height=60, frames=16)
 

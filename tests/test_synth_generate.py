@@ -10,7 +10,7 @@ import pytest
 from lhgs.data import Capture
 from lhgs.errors import ConfigError
 from lhgs.synth import SCENES, SweepConfig, SynthConfig, box_room, generate
-from lhgs.synth.raycast import closest_hit
+from lhgs.synth.room.raycast import closest_hit
 
 TINY = SynthConfig(width=40, height=30, frames=10)
 

@@ -15,7 +15,7 @@ from lhgs.data import Capture
 from lhgs.data.prior_depth import to_depth
 from lhgs.eval.prior_metrics import depth_prior_error, normal_prior_error_deg
 from lhgs.synth import DepthPriorConfig, NormalPriorConfig, SynthConfig, generate
-from lhgs.synth.prior_levels import DEFAULT_LEVEL, PRIOR_LEVELS, with_prior_level
+from lhgs.synth.phone.prior_levels import DEFAULT_LEVEL, PRIOR_LEVELS, with_prior_level
 
 SIZE = dict(width=80, height=60, frames=6)
 ROOMS = ("playroom", "living_room", "studio")

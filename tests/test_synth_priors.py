@@ -9,8 +9,8 @@ from scipy.ndimage import binary_dilation
 from lhgs.data import Capture
 from lhgs.data.prior_depth import fit_affine
 from lhgs.synth import SynthConfig, generate
-from lhgs.synth.normal_prior import view_rays_gl
-from lhgs.synth.prior_levels import with_prior_level
+from lhgs.synth.phone.normal_prior import view_rays_gl
+from lhgs.synth.phone.prior_levels import with_prior_level
 
 SIZE = dict(width=80, height=60, frames=16)
 

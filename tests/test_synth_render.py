@@ -8,13 +8,13 @@ import numpy as np
 import pytest
 
 from lhgs.synth import box_room, phone_intrinsics, render_view
-from lhgs.synth.furniture import ceiling_panel, room_shell
-from lhgs.synth.materials import palette
-from lhgs.synth.primitives import Box, Cylinder, Sphere
-from lhgs.synth.raycast import closest_hit, safe_inverse
+from lhgs.synth.phone.sweep import look_outward
 from lhgs.synth.render import sample_offsets, shade
-from lhgs.synth.scene import Scene
-from lhgs.synth.sweep import look_outward
+from lhgs.synth.room.furniture import ceiling_panel, room_shell
+from lhgs.synth.room.materials import palette
+from lhgs.synth.room.primitives import Box, Cylinder, Sphere
+from lhgs.synth.room.raycast import closest_hit, safe_inverse
+from lhgs.synth.room.scene import Scene
 
 
 def rays(o, d):

@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from lhgs.synth import SynthConfig, generate
-from lhgs.synth.prior_levels import with_prior_level
+from lhgs.synth.phone.prior_levels import with_prior_level
 
 
 def smoke_capture(root: Path, scene: str = "playroom", frames: int = 16, width: int = 64, height: int = 48,

@@ -31,7 +31,7 @@ def run(args: argparse.Namespace) -> int:
     from lhgs.config import load_toml
     from lhgs.errors import ConfigError
     from lhgs.synth import SCENES, SynthConfig, generate
-    from lhgs.synth.prior_levels import PRIOR_LEVELS, with_prior_level
+    from lhgs.synth.phone.prior_levels import PRIOR_LEVELS, with_prior_level
 
     names = list(SCENES) if args.names == ["all"] else args.names
     for name in names:

@@ -20,7 +20,7 @@ from torch import Tensor
 
 from lhgs.model.base import Model
 from lhgs.regularizer.base import Needs
-from lhgs.render.backend_config import RendererConfig
+from lhgs.render.backend.config import RendererConfig
 from lhgs.run.atomic import write_json_atomic
 from lhgs.train.context import Cameras, Render
 from lhgs.train.render_views import render_views

@@ -12,7 +12,7 @@ from torch import Tensor
 
 from lhgs.model.base import Model
 from lhgs.regularizer.photometric import Photometric
-from lhgs.render.backend_config import RendererConfig
+from lhgs.render.backend.config import RendererConfig
 from lhgs.train.context import Cameras
 from lhgs.train.render_views import render_views
 

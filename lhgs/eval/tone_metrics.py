@@ -1,6 +1,6 @@
 """Error of the learned per-frame tone (gain w_t, bias b_t) against the recorded exposure.
 
-The capture (lhgs/synth/exposure.py) multiplies linear radiance by a per-channel gain g_t
+The capture (lhgs/synth/phone/exposure.py) multiplies linear radiance by a per-channel gain g_t
 (bias 0) and then sRGB-encodes; the tone module applies I = w_t * render + b_t to
 display (sRGB-encoded) values. If sRGB were the pure power law x^(1/2.2), a linear gain
 g would be exactly the display gain g^(1/2.2), so log w_t is compared with

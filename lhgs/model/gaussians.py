@@ -12,8 +12,8 @@ from lhgs.config import require_positive
 from lhgs.init.gaussians import GaussianParams
 from lhgs.model.base import Renderables
 from lhgs.registry import register
-from lhgs.render.normals import camera_centres
-from lhgs.render.sh_fused import sh_colors
+from lhgs.render.colour.normals import camera_centres
+from lhgs.render.colour.sh_fused import sh_colors
 
 PARAM_NAMES = ("means", "quats", "scales", "opacities", "sh0", "shN")
 

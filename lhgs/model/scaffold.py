@@ -30,7 +30,7 @@ from lhgs.init.gaussians import SH_C0, GaussianParams, neighbour_scales
 from lhgs.model.base import Renderables
 from lhgs.model.gaussians import OptimConfig, exponential_lr
 from lhgs.registry import register
-from lhgs.render.normals import camera_centres
+from lhgs.render.colour.normals import camera_centres
 
 ROW_NAMES = ("anchors", "offsets", "features", "log_scaling")
 MLP_NAMES = ("opacity", "cov", "color")

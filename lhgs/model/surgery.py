@@ -16,7 +16,7 @@ from torch import Tensor
 
 from lhgs.model.base import Model
 from lhgs.model.gaussians import GaussianModel
-from lhgs.render.covariance import quat_to_rotmat
+from lhgs.render.camera.covariance import quat_to_rotmat
 
 ParamFn = Callable[[str, Tensor], Tensor]  # (name, raw [N, ...]) -> new raw [M, ...]
 StateFn = Callable[[str, Tensor], Tensor]  # (moment name, moment [N, ...]) -> [M, ...]

@@ -22,7 +22,7 @@ from torch import Tensor, nn
 
 from lhgs.config import require_positive
 from lhgs.registry import register
-from lhgs.render.covariance import quat_to_rotmat
+from lhgs.render.camera.covariance import quat_to_rotmat
 from lhgs.train.decaying_adam import DecayingAdam
 
 

@@ -22,8 +22,8 @@ from torch import Tensor
 from lhgs.config import require_non_negative, require_positive
 from lhgs.model.gaussians import GaussianModel
 from lhgs.regularizer.base import Needs
-from lhgs.render.covariance import quat_to_rotmat
-from lhgs.render.normals import smallest_axis
+from lhgs.render.camera.covariance import quat_to_rotmat
+from lhgs.render.colour.normals import smallest_axis
 from lhgs.train.context import StepContext
 
 CACHE = "planar_neighbours"

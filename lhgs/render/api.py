@@ -16,17 +16,17 @@ from typing import Any
 
 from torch import Tensor
 
-from lhgs.render import equirect
-from lhgs.render.backends import rasterizer, resolve_backend
-from lhgs.render.covariance import covariance_3d, quat_to_rotmat
-from lhgs.render.cpu_projection import project_pinhole_cpu
-from lhgs.render.cpu_tiles import isect_tiles_cpu
+from lhgs.render.backend.select import rasterizer, resolve_backend
+from lhgs.render.camera import equirect
+from lhgs.render.camera.covariance import covariance_3d, quat_to_rotmat
+from lhgs.render.camera.footprint import Projected
+from lhgs.render.camera.pinhole import project_pinhole, world_to_camera
+from lhgs.render.colour.normals import camera_centres, camera_normals
+from lhgs.render.colour.normals_fused import camera_normals_fused
+from lhgs.render.colour.sh import sh_to_rgb
+from lhgs.render.cpu.projection import project_pinhole_cpu
+from lhgs.render.cpu.tiles import isect_tiles_cpu
 from lhgs.render.features import FeatureLayout, compose_features, split_features
-from lhgs.render.footprint import Projected
-from lhgs.render.normals import camera_centres, camera_normals
-from lhgs.render.normals_fused import camera_normals_fused
-from lhgs.render.projection import project_pinhole, world_to_camera
-from lhgs.render.sh import sh_to_rgb
 from lhgs.render.tiles import TILE_SIZE, isect_offset_encode, isect_tiles, tile_grid
 from lhgs.render.validation import (
     BACKENDS,
@@ -164,7 +164,7 @@ def _render_gsplat(
     means, quats, scales, opacities, rgb, normals, viewmats, Ks, width, height, layout,
     backgrounds, near_plane, far_plane, eps2d, absgrad, rasterize_mode,
 ) -> tuple[Tensor, Tensor, dict[str, Any]]:
-    from lhgs.render.gsplat_backend import rasterize_pinhole_gsplat
+    from lhgs.render.backend.gsplat import rasterize_pinhole_gsplat
 
     no_depth = FeatureLayout(layout.n_color, layout.with_normals, None)
     features, bg = compose_features(no_depth, opacities[None].expand(rgb.shape[0], -1), rgb, normals, None, backgrounds)

@@ -41,7 +41,7 @@ class Rooms:
     def capture(self, name: str, drift_factor: float = 1.0) -> Path:
         if name not in self._made:
             from lhgs.synth import SynthConfig, generate
-            from lhgs.synth.prior_levels import with_prior_level
+            from lhgs.synth.phone.prior_levels import with_prior_level
 
             cfg = dataclasses.replace(with_prior_level(SynthConfig(), "good"), width=48, height=36, frames=12, spp=1)
             cfg = dataclasses.replace(cfg, drift=dataclasses.replace(

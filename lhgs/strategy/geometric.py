@@ -21,7 +21,7 @@ import torch
 from torch import Tensor
 
 from lhgs.registry import register
-from lhgs.render.covariance import quat_to_rotmat
+from lhgs.render.camera.covariance import quat_to_rotmat
 from lhgs.strategy.adc import ADC
 from lhgs.train.context import StepContext
 

@@ -173,7 +173,7 @@ def _scene(src: str, root: Path, i: int, table: Any) -> SceneSpec:
     synth = flatten(_typed(src, f"{where}.synth", table.get("synth", {}), dict))
     priors = table.get("priors")
     if priors is not None:
-        from lhgs.synth.prior_levels import PRIOR_LEVELS
+        from lhgs.synth.phone.prior_levels import PRIOR_LEVELS
 
         if priors not in PRIOR_LEVELS:
             raise ConfigError(src, f"{where}.priors", f"unknown level {priors!r} (known: {', '.join(PRIOR_LEVELS)})")

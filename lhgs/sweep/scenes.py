@@ -17,7 +17,7 @@ def synth_config(spec: SceneSpec, source: str = "grid"):
     """The generator config of a built-in room's spec: ideal or default, the prior level, then
     the ``synth`` overrides (strict: an unknown key names the scene and the key)."""
     from lhgs.synth import SynthConfig
-    from lhgs.synth.prior_levels import with_prior_level
+    from lhgs.synth.phone.prior_levels import with_prior_level
 
     cfg = SynthConfig.ideal() if spec.ideal else SynthConfig()
     if spec.priors is not None:

@@ -10,10 +10,10 @@ tests.
 
 from lhgs.synth.config import DepthPriorConfig, DriftConfig, ExposureConfig, NormalPriorConfig, SweepConfig, SynthConfig
 from lhgs.synth.generate import generate, resolve_scene
+from lhgs.synth.phone.sweep import phone_intrinsics, sweep_poses
 from lhgs.synth.render import ViewRender, render_view
-from lhgs.synth.scene import Scene
-from lhgs.synth.scenes import SCENES, box_room
-from lhgs.synth.sweep import phone_intrinsics, sweep_poses
+from lhgs.synth.room.scene import Scene
+from lhgs.synth.room.scenes import SCENES, box_room
 
 __all__ = [
     "SCENES",

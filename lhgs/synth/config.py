@@ -89,7 +89,7 @@ class DepthPriorConfig:
     """The monocular depth prior: ``a_t * f(distorted depth) + b_t`` with f(z) = z (``space``
     "depth", larger = farther) or 1/z ("inverse", larger = nearer, as relative-depth networks).
 
-    The defaults are the ``typical`` level of ``lhgs.synth.prior_levels``, where each value's
+    The defaults are the ``typical`` level of ``lhgs.synth.phone.prior_levels``, where each value's
     source is given.
     """
 
@@ -131,7 +131,7 @@ class DepthPriorConfig:
 @dataclass
 class NormalPriorConfig:
     """The monocular normal prior: blurred true normals plus angular noise (defaults: the
-    ``typical`` level of ``lhgs.synth.prior_levels``)."""
+    ``typical`` level of ``lhgs.synth.phone.prior_levels``)."""
 
     # Mean angle between prior and true normals on flat surfaces (degrees): DSINE-like
     # networks are off by several degrees on walls.

@@ -21,14 +21,14 @@ from lhgs.data.capture import Exposure, Intrinsics
 from lhgs.data.writer import FrameRecord, write_capture
 from lhgs.errors import ConfigError
 from lhgs.synth.config import SynthConfig
-from lhgs.synth.depth_prior import DepthPriorParams, draw_params, make_depth_prior
-from lhgs.synth.drift import apply_drift, drift_walk
-from lhgs.synth.exposure import AutoExposure, expose, metered_luminance
-from lhgs.synth.normal_prior import make_normal_prior
+from lhgs.synth.phone.depth_prior import DepthPriorParams, draw_params, make_depth_prior
+from lhgs.synth.phone.drift import apply_drift, drift_walk
+from lhgs.synth.phone.exposure import AutoExposure, expose, metered_luminance
+from lhgs.synth.phone.normal_prior import make_normal_prior
+from lhgs.synth.phone.sweep import frame_interval_s, phone_intrinsics, sweep_poses
 from lhgs.synth.render import render_view
-from lhgs.synth.scene import Scene
-from lhgs.synth.scenes import SCENES
-from lhgs.synth.sweep import frame_interval_s, phone_intrinsics, sweep_poses
+from lhgs.synth.room.scene import Scene
+from lhgs.synth.room.scenes import SCENES
 
 # Every TEST_EVERY-th frame (index % 8 == 0) is a test view, as in gsplat and CF-3DGS.
 TEST_EVERY = 8

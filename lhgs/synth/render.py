@@ -16,8 +16,8 @@ import numpy as np
 
 from lhgs.data.capture import Intrinsics
 from lhgs.geometry.convention import GL_TO_CV
-from lhgs.synth.raycast import closest_hit, occluded
-from lhgs.synth.scene import AreaLight, Scene
+from lhgs.synth.room.raycast import closest_hit, occluded
+from lhgs.synth.room.scene import AreaLight, Scene
 
 # Shadow rays start this far off the surface (metres) so they do not hit it again.
 SHADOW_OFFSET_M = 1e-3

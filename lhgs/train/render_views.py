@@ -8,8 +8,8 @@ from torch import Tensor
 
 from lhgs.model.base import Model, Renderables
 from lhgs.regularizer.base import Needs
-from lhgs.render.backend_config import RendererConfig
-from lhgs.render.backends import resolve_backend
+from lhgs.render.backend.config import RendererConfig
+from lhgs.render.backend.select import resolve_backend
 from lhgs.train.context import Render
 
 

@@ -22,7 +22,7 @@ from lhgs.eval.score import read_json, score_poses, score_tone, score_views
 from lhgs.eval.test_views import interpolate_rows
 from lhgs.init.cache import capture_fingerprint
 from lhgs.model.ply import write_gaussian_ply
-from lhgs.render.normals import camera_centres
+from lhgs.render.colour.normals import camera_centres
 from lhgs.run.atomic import write_json_atomic
 from lhgs.run.memory import peak_mb, reset_peak
 from lhgs.run.rundir import RunDir, config_id

@@ -13,7 +13,7 @@ from torch import Tensor
 from lhgs.data.capture import Capture
 from lhgs.geometry.convention import normals_gl_to_cv
 from lhgs.regularizer.base import Needs
-from lhgs.render.normals import camera_centres
+from lhgs.render.colour.normals import camera_centres
 from lhgs.train.context import Cameras
 
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-from lhgs.render import cpu_extension
+from lhgs.render.cpu import extension
 
 # Pixels per SIMD block in the kernel (kLanes in csrc/raster_common.h); tiles are whole blocks.
 LANES = 8
@@ -55,7 +55,7 @@ def count_reference_evaluations(
     _check_inputs(means2d, conics, colors, opacities, image_width, image_height, tile_size, isect_offsets,
                   flatten_ids, None)
     with torch.no_grad():
-        outputs = cpu_extension.load().rasterize_fwd(
+        outputs = extension.load().rasterize_fwd(
             *_float32(means2d, conics, colors, opacities), None, image_width, image_height, tile_size,
             isect_offsets.contiguous(), flatten_ids.contiguous(), True,
         )
@@ -69,7 +69,7 @@ class _RasterizeToPixelsCPU(torch.autograd.Function):
         tensors = _float32(means2d, conics, colors, opacities)
         bg = None if backgrounds is None else backgrounds.detach().float().contiguous()
         offsets, flatten_ids = offsets.contiguous(), flatten_ids.contiguous()
-        render_colors, render_alphas, transmittance, last_ids, _ = cpu_extension.load().rasterize_fwd(
+        render_colors, render_alphas, transmittance, last_ids, _ = extension.load().rasterize_fwd(
             *tensors, bg, width, height, tile_size, offsets, flatten_ids, False
         )
         ctx.save_for_backward(*tensors, offsets, flatten_ids, transmittance, last_ids)
@@ -82,7 +82,7 @@ class _RasterizeToPixelsCPU(torch.autograd.Function):
     @staticmethod
     def backward(ctx, v_render_colors, v_render_alphas):
         *tensors, offsets, flatten_ids, transmittance, last_ids = ctx.saved_tensors
-        v_means2d, v_conics, v_colors, v_opacities, v_abs = cpu_extension.load().rasterize_bwd(
+        v_means2d, v_conics, v_colors, v_opacities, v_abs = extension.load().rasterize_bwd(
             *tensors, ctx.background, *ctx.geometry, offsets, flatten_ids, transmittance, last_ids,
             v_render_colors.float().contiguous(), v_render_alphas.float().contiguous(), ctx.absgrad,
         )

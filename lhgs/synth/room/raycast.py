@@ -6,7 +6,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from lhgs.synth.primitives import Primitive
+from lhgs.synth.room.primitives import Primitive
 
 # Directions components closer to zero than this are nudged to it (keeping their sign), so
 # 1 / d stays finite and slab tests never see 0 * inf.

@@ -13,7 +13,7 @@ import numpy as np
 
 from lhgs.data.capture import Intrinsics
 from lhgs.synth.config import SweepConfig
-from lhgs.synth.primitives import Vec3
+from lhgs.synth.room.primitives import Vec3
 
 
 def phone_intrinsics(width: int, height: int, hfov_deg: float) -> Intrinsics:

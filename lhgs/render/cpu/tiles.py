@@ -11,7 +11,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-from lhgs.render import cpu_extension
+from lhgs.render.cpu import extension
 from lhgs.render.tiles import id_bits
 
 
@@ -30,7 +30,7 @@ def isect_tiles_cpu(
         raise ValueError(f"isect_tiles_cpu: means2d {tuple(means2d.shape)} and radii {tuple(radii.shape)} must both "
                          f"be [{C}, {N}, 2] for depths {tuple(depths.shape)}")
     tile_bits = id_bits(C, tile_width, tile_height)
-    return tuple(cpu_extension.load().isect_tiles_cpu(
+    return tuple(extension.load().isect_tiles_cpu(
         means2d.detach().float().contiguous(), radii.to(torch.int32).contiguous(),
         depths.detach().float().contiguous(), tile_size, tile_width, tile_height, tile_bits,
     ))

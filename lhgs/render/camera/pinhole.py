@@ -12,7 +12,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-from lhgs.render.footprint import Projected, finish_footprint
+from lhgs.render.camera.footprint import Projected, finish_footprint
 
 # Fraction of tan(fov/2) by which gsplat widens the frustum before clamping the Jacobian.
 FRUSTUM_MARGIN = 0.3

@@ -13,8 +13,8 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-from lhgs.render import cpu_extension
-from lhgs.render.footprint import Projected
+from lhgs.render.camera.footprint import Projected
+from lhgs.render.cpu import extension
 
 DTYPES = (torch.float32, torch.float64)
 
@@ -49,7 +49,7 @@ class _ProjectPinholeCPU(torch.autograd.Function):
     @staticmethod
     def forward(ctx, means, quats, scales, opacities, viewmats, Ks, settings):
         inputs = _contiguous(means.dtype, means, quats, scales, opacities, viewmats, Ks)
-        means2d, conics, depths, radii, opac, comps = cpu_extension.load().project_fwd(*inputs, *settings)
+        means2d, conics, depths, radii, opac, comps = extension.load().project_fwd(*inputs, *settings)
         ctx.save_for_backward(*inputs, radii, comps)
         ctx.settings = settings
         ctx.mark_non_differentiable(radii)
@@ -60,7 +60,7 @@ class _ProjectPinholeCPU(torch.autograd.Function):
         *inputs, radii, comps = ctx.saved_tensors
         grads = _contiguous(inputs[0].dtype, v_means2d, v_conics, v_depths, v_opacities)
         viewmats_grad = ctx.needs_input_grad[4]
-        v_means, v_quats, v_scales, v_opac, v_viewmats = cpu_extension.load().project_bwd(
+        v_means, v_quats, v_scales, v_opac, v_viewmats = extension.load().project_bwd(
             *inputs, radii, comps, *grads, *ctx.settings, viewmats_grad
         )
         return v_means, v_quats, v_scales, v_opac, v_viewmats if viewmats_grad else None, None, None

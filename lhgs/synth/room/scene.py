@@ -6,8 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lhgs.synth.primitives import Primitive, Quad, Vec3
-from lhgs.synth.textures import RGB, Texture
+from lhgs.synth.room.primitives import Primitive, Quad, Vec3
+from lhgs.synth.room.textures import RGB, Texture
 
 
 @dataclass(frozen=True)

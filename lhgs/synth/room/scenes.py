@@ -9,11 +9,11 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterable
 
-from lhgs.synth import furniture as fu
-from lhgs.synth.materials import LAMP_RADIANCE, WINDOW_RADIANCE, palette
-from lhgs.synth.primitives import Box, Cylinder, Primitive, Quad, Sphere, Vec3
-from lhgs.synth.scene import AreaLight, Material, Scene
-from lhgs.synth.textures import ImageTexture
+from lhgs.synth.room import furniture as fu
+from lhgs.synth.room.materials import LAMP_RADIANCE, WINDOW_RADIANCE, palette
+from lhgs.synth.room.primitives import Box, Cylinder, Primitive, Quad, Sphere, Vec3
+from lhgs.synth.room.scene import AreaLight, Material, Scene
+from lhgs.synth.room.textures import ImageTexture
 
 # Camera ring radius in small and in large rooms: the paper's 20 or 30 cm by scene scale.
 SMALL_ROOM_RADIUS_M, LARGE_ROOM_RADIUS_M = 0.2, 0.3

@@ -27,7 +27,7 @@ import math
 import torch
 from torch import Tensor
 
-from lhgs.render.footprint import Projected, finish_footprint
+from lhgs.render.camera.footprint import Projected, finish_footprint
 from lhgs.render.validation import RenderInputError
 
 # Half-angle of the cone around each pole where longitude is ill-defined (degrees).

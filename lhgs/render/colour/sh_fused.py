@@ -15,7 +15,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from lhgs.render.sh import _C0, _C1, _C2, _C3
+from lhgs.render.colour.sh import _C0, _C1, _C2, _C3
 
 # float32 constants keep the arithmetic in float32, as the torch form computes it.
 C0, C1 = np.float32(_C0), np.float32(_C1)

@@ -1,7 +1,7 @@
 // Per-Gaussian EWA projection maths of the CPU projection, shared by its forward and
 // backward passes (the backward recomputes the forward quantities instead of storing them).
 //
-// Numerics follow the torch projection (lhgs/render/covariance.py, projection.py,
+// Numerics follow the torch projection (lhgs/render/camera/covariance.py, projection.py,
 // footprint.py), which are gsplat 1.5.3's: same clamps, stand-ins and thresholds, and
 // constants cast to the scalar type the way torch casts Python scalars.
 #pragma once

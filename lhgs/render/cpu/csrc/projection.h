@@ -1,5 +1,5 @@
 // CPU EWA projection of 3D Gaussians through pinhole cameras, forward and backward
-// (float32 or float64). The autograd wrapper and input checks are lhgs/render/cpu_projection.py.
+// (float32 or float64). The autograd wrapper and input checks are lhgs/render/cpu/projection.py.
 #pragma once
 
 #include <torch/extension.h>

@@ -6,8 +6,8 @@ hard case for matching and densification; floors, rugs, books and pictures carry
 
 from __future__ import annotations
 
-from lhgs.synth.scene import Material
-from lhgs.synth.textures import BookSpines, Checker, ImageTexture, Planks
+from lhgs.synth.room.scene import Material
+from lhgs.synth.room.textures import BookSpines, Checker, ImageTexture, Planks
 
 # Emitted radiance of a window pane (daylight) and of a ceiling panel: a window seen from
 # inside is several times brighter than any lit wall, so it saturates a well-exposed frame

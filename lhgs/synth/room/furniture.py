@@ -8,9 +8,9 @@ the height.
 
 from __future__ import annotations
 
-from lhgs.synth.materials import PictureSpec
-from lhgs.synth.primitives import Box, Cylinder, Primitive, Quad, Sphere, Vec3
-from lhgs.synth.scene import AreaLight
+from lhgs.synth.room.materials import PictureSpec
+from lhgs.synth.room.primitives import Box, Cylinder, Primitive, Quad, Sphere, Vec3
+from lhgs.synth.room.scene import AreaLight
 
 # How far a window pane or ceiling panel sits inside the wall plane (metres): enough to
 # win the closest-hit test against the wall behind it in float32.

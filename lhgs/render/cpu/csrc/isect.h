@@ -1,5 +1,5 @@
 // CPU tile binning: the compiled twin of lhgs/render/tiles.py (isect_tiles +
-// isect_offset_encode), bit for bit. The Python wrapper is lhgs/render/cpu_tiles.py.
+// isect_offset_encode), bit for bit. The Python wrapper is lhgs/render/cpu/tiles.py.
 #pragma once
 
 #include <torch/extension.h>

@@ -18,7 +18,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from lhgs.render.normals import camera_centres
+from lhgs.render.colour.normals import camera_centres
 
 # Gaussians per parallel work item.
 CHUNK = 4096

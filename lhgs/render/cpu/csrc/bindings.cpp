@@ -1,5 +1,5 @@
 // Python bindings of the CPU renderer kernels; the autograd wrappers are
-// lhgs/render/cpu.py (raster), cpu_projection.py (projection) and cpu_tiles.py (binning).
+// lhgs/render/cpu/raster.py (raster), projection.py (projection) and tiles.py (binning).
 #include "isect.h"
 #include "projection.h"
 #include "raster_bwd.h"

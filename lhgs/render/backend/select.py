@@ -19,8 +19,8 @@ RasterFn = Callable[..., tuple[torch.Tensor, torch.Tensor]]
 # backend name -> (module, function) of its rasteriser, imported on first use.
 _RASTERIZERS = {
     "torch": ("lhgs.render.raster_torch", "rasterize_to_pixels_torch"),
-    "cpu": ("lhgs.render.cpu", "rasterize_to_pixels_cpu"),
-    "gsplat": ("lhgs.render.gsplat_backend", "rasterize_to_pixels_gsplat"),
+    "cpu": ("lhgs.render.cpu.raster", "rasterize_to_pixels_cpu"),
+    "gsplat": ("lhgs.render.backend.gsplat", "rasterize_to_pixels_gsplat"),
 }
 
 

@@ -1,4 +1,4 @@
-"""Builds and loads the compiled CPU renderer kernels (``lhgs/render/csrc``) on first use.
+"""Builds and loads the compiled CPU renderer kernels (``lhgs/render/cpu/csrc``) on first use.
 
 In the reproducible numerics mode (``lhgs.numerics``) the extension is compiled for one fixed
 level, x86-64-v3 (AVX2 + FMA) on x86 and the baseline elsewhere, so every CPU of that level runs
