@@ -20,15 +20,15 @@ import dataclasses
 
 import pytest
 
+from lhgs.context.render import render_views
 from lhgs.data.capture import Capture
+from lhgs.data.views import load_scene, scene_scale
 from lhgs.init.cache import load_or_run
 from lhgs.init.gaussians import init_gaussians
 from lhgs.model.gaussians import GaussianModel
 from lhgs.synth import SynthConfig, generate
 from lhgs.train.config import build_modules, load_train_config
 from lhgs.train.loop import needs_of, train
-from lhgs.train.render_views import render_views
-from lhgs.train.scene_data import load_scene, scene_scale
 
 N_GAUSSIANS = 50_000
 STEPS = 40

@@ -9,15 +9,16 @@ import numpy as np
 import pytest
 import torch
 
+from lhgs.context.cameras import Cameras
+from lhgs.context.clock import Clock
+from lhgs.context.render import RenderCall
+from lhgs.context.step import Priors, StepContext
 from lhgs.model.gaussians import GaussianModel, OptimConfig
 from lhgs.registry import get
 from lhgs.regularizer.depth_patches import edge_aware_smoothness, margin_l2, normalized_patches, patches
 from lhgs.regularizer.dn_depth import HardDepth, SoftDepth
 from lhgs.regularizer.dn_shape import DNShape
-from lhgs.train.clock import Clock
 from lhgs.train.config import build_modules, load_train_config
-from lhgs.train.context import Cameras, Priors, StepContext
-from lhgs.train.render_views import render_views
 from lhgs.train.run import run
 from tests.train_scenes import cache_env, one_thread, smoke_capture  # noqa: F401  (module-wide autouse fixtures)
 
@@ -62,12 +63,12 @@ def gaussians(n: int = 200) -> GaussianModel:
 def depth_context(model: GaussianModel, step: int) -> StepContext:
     K = torch.tensor([[[20.0, 0, 16], [0, 20.0, 12], [0, 0, 1]]])
     view = torch.eye(4)[None]
-    backend = get("backend", "cpu")()
-    rerender = lambda needs, replace=None: render_views(model, view, K, 32, 24, backend, 0, needs, replace=replace)  # noqa: E731
+    rerender = RenderCall(model, view, K, 32, 24, get("backend", "cpu")(), 0)
     prior = torch.linspace(1.0, 3.0, 32)[None, None].repeat(1, 24, 1)  # a ramp the render does not match
     cams = Cameras(view, K, 32, 24)
-    return StepContext(step, Clock(30000), model, torch.tensor([0]), cams, cams, torch.zeros(1, 24, 32, 3),
-                       priors=Priors(depth=prior), generator=torch.Generator().manual_seed(1), rerender=rerender)
+    return StepContext(step=step, clock=Clock(30000), model=model, frame_ids=torch.tensor([0]), cameras=cams,
+                       train_cameras=cams, target=torch.zeros(1, 24, 32, 3), priors=Priors(depth=prior),
+                       generator=torch.Generator().manual_seed(1), rerender=rerender)
 
 
 @pytest.mark.parametrize("term,learns", [(HardDepth(), {"means"}), (SoftDepth(start=0), {"opacities"})])

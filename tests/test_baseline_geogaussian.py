@@ -10,6 +10,10 @@ import numpy as np
 import pytest
 import torch
 
+from lhgs.context.cameras import Cameras
+from lhgs.context.clock import Clock
+from lhgs.context.render import Render
+from lhgs.context.step import StepContext
 from lhgs.init.base import PointCloud
 from lhgs.init.gaussians import init_gaussians
 from lhgs.model.gaussians import GaussianModel, OptimConfig
@@ -17,9 +21,7 @@ from lhgs.regularizer.coplanarity import Coplanarity
 from lhgs.regularizer.normal_consistency import NormalConsistency
 from lhgs.regularizer.planar_neighbours import _build
 from lhgs.strategy.geometric import Geometric
-from lhgs.train.clock import Clock
 from lhgs.train.config import load_train_config
-from lhgs.train.context import Cameras, Render, StepContext
 from lhgs.train.run import run
 from tests.train_scenes import cache_env, one_thread, smoke_capture  # noqa: F401  (module-wide autouse fixtures)
 
@@ -61,8 +63,8 @@ def context(model: GaussianModel) -> StepContext:
     cams = Cameras(torch.eye(4)[None], torch.eye(3)[None], 8, 8)
     render = Render(torch.zeros(1, 8, 8, 3), torch.zeros(1, 8, 8, 3), torch.ones(1, 8, 8, 1), None, None, meta)
     state = {"planar": torch.ones(len(model), dtype=torch.bool), "last_refine": None}
-    return StepContext(0, Clock(100), model, torch.tensor([0]), cams, cams, torch.zeros(1, 8, 8, 3), render,
-                       state=state)
+    return StepContext(step=0, clock=Clock(100), model=model, frame_ids=torch.tensor([0]), cameras=cams,
+                       train_cameras=cams, target=torch.zeros(1, 8, 8, 3), render=render, state=state)
 
 
 def test_coplanarity_is_the_variance_of_plane_offsets():

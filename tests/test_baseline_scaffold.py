@@ -9,6 +9,11 @@ import numpy as np
 import pytest
 import torch
 
+from lhgs.context.cameras import Cameras
+from lhgs.context.clock import Clock
+from lhgs.context.render import Needs, render_views
+from lhgs.context.setup import SetupContext
+from lhgs.context.step import StepContext
 from lhgs.errors import ConfigError
 from lhgs.init.base import PointCloud
 from lhgs.init.gaussians import init_gaussians
@@ -16,12 +21,8 @@ from lhgs.model.gaussians import OptimConfig
 from lhgs.model.ply import read_gaussian_ply, write_gaussian_ply
 from lhgs.model.scaffold import ScaffoldConfig, ScaffoldModel, voxel_anchors
 from lhgs.registry import get as registry_get
-from lhgs.regularizer.base import Needs
 from lhgs.strategy.anchor import AnchorStrategy
-from lhgs.train.clock import Clock
 from lhgs.train.config import build_modules, load_train_config
-from lhgs.train.context import Cameras, StepContext
-from lhgs.train.render_views import render_views
 from lhgs.train.run import run
 from tests.train_scenes import cache_env, one_thread, smoke_capture  # noqa: F401  (module-wide autouse fixtures)
 
@@ -90,9 +91,9 @@ def test_export_is_a_standard_ply_of_the_decoded_gaussians(tmp_path):
 
 
 def _ctx(model: ScaffoldModel, step: int, state: dict) -> StepContext:
-    return StepContext(step, Clock(30_000), model, torch.zeros(1, dtype=torch.long),
-                       Cameras(torch.eye(4)[None], torch.eye(3)[None], 48, 36), None, None, state=state,
-                       generator=torch.Generator().manual_seed(0))
+    return StepContext(step=step, clock=Clock(30_000), model=model, frame_ids=torch.zeros(1, dtype=torch.long),
+                       cameras=Cameras(torch.eye(4)[None], torch.eye(3)[None], 48, 36), train_cameras=None,
+                       target=None, state=state, generator=torch.Generator().manual_seed(0))
 
 
 def test_growing_adds_one_anchor_per_empty_cell_of_high_gradient_gaussians():
@@ -103,7 +104,7 @@ def test_growing_adds_one_anchor_per_empty_cell_of_high_gradient_gaussians():
         model.params["log_scaling"].fill_(np.log(0.1))
         model.params["offsets"][0, 0] = torch.tensor([30.0, 0.0, 0.0])  # x 0.1 scaling: 3 m away
         # offset 1 stays on the anchor: its cell holds an anchor on every level
-    state = strategy.initialize_state(1.0)
+    state = strategy.initialize_state(SetupContext(scene_scale=1.0))
     state.update(opacity_accum=torch.ones(1), anchor_views=torch.ones(1),
                  grad_accum=torch.zeros(1, k), grad_views=torch.zeros(1, k))
     state["grad_accum"][0, :2] = 1.0 * 100  # mean gradient 1.0 over 100 views
@@ -126,7 +127,7 @@ def test_pruning_removes_transparent_anchors_seen_often_enough():
     model.features.grad = torch.ones_like(model.features)
     model.step()  # Adam moments exist for the rows
     k = model.cfg.n_offsets
-    state = strategy.initialize_state(1.0)
+    state = strategy.initialize_state(SetupContext(scene_scale=1.0))
     # Anchor 0: opaque; anchor 1: transparent and seen 100 views; anchor 2: transparent, seen twice.
     state.update(opacity_accum=torch.tensor([50.0, 0.1, 0.0]), anchor_views=torch.tensor([100.0, 100.0, 2.0]),
                  grad_accum=torch.zeros(3, k), grad_views=torch.zeros(3, k))

@@ -106,6 +106,8 @@ def test_score_renders_checkpoints_through_the_shared_scoring_path(tmp_path: Pat
     and its time is the checkpoint's wall time less OpenSplat's startup."""
     import torch
 
+    from lhgs.context.render import Needs
+    from lhgs.data.views import load_scene
     from lhgs.eval.lpips import Unavailable
     from lhgs.eval.predictions import write_predictions
     from lhgs.eval.score import score_views
@@ -113,9 +115,7 @@ def test_score_renders_checkpoints_through_the_shared_scoring_path(tmp_path: Pat
     from lhgs.model.ply import write_gaussian_ply
     from lhgs.pose.off import NoPose
     from lhgs.registry import get
-    from lhgs.regularizer.base import Needs
     from lhgs.tone.off import NoTone
-    from lhgs.train.scene_data import load_scene
 
     capture = Capture.load(capture_dir)
     g = torch.Generator().manual_seed(0)

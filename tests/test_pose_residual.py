@@ -7,12 +7,12 @@ import math
 
 import torch
 
+from lhgs.context.render import render_views
 from lhgs.init.gaussians import GaussianParams, rgb_to_sh
 from lhgs.model.gaussians import GaussianModel, OptimConfig
 from lhgs.pose.residual import PoseResidual, ResidualPose
 from lhgs.registry import build_config
 from lhgs.render.camera.covariance import quat_to_rotmat
-from lhgs.train.render_views import render_views
 from tests.train_scenes import one_thread  # noqa: F401  (module-wide autouse fixtures)
 
 # A wide view (94 deg across, a phone's ultra-wide): the perspective of the slanted planes

@@ -7,10 +7,12 @@ import math
 import pytest
 import torch
 
+from lhgs.context.cameras import Cameras
+from lhgs.context.render import Render
+from lhgs.context.step import Priors, StepContext
 from lhgs.errors import ConfigError
 from lhgs.registry import build_config
 from lhgs.regularizer.depth_normal import DepthNormal, back_project
-from lhgs.train.context import Cameras, Priors, Render, StepContext
 
 H, W = 24, 32
 FX, FY, CX, CY = 40.0, 36.0, 15.0, 13.0  # deliberately anisotropic and off-centre

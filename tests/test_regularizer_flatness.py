@@ -7,8 +7,8 @@ from types import SimpleNamespace
 import pytest
 import torch
 
+from lhgs.context.step import StepContext
 from lhgs.regularizer.flatness import Flatness
-from lhgs.train.context import StepContext
 
 
 def _ctx(scales):

@@ -7,8 +7,9 @@ import math
 import pytest
 import torch
 
+from lhgs.context.render import Render
+from lhgs.context.step import Priors, StepContext
 from lhgs.regularizer.normal_cos import NormalCos
-from lhgs.train.context import Priors, Render, StepContext
 
 H, W = 12, 16
 

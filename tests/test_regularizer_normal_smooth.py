@@ -5,8 +5,9 @@ from __future__ import annotations
 import pytest
 import torch
 
+from lhgs.context.render import Render
+from lhgs.context.step import StepContext
 from lhgs.regularizer.normal_smooth import NormalSmooth
-from lhgs.train.context import Render, StepContext
 
 H, W = 10, 14
 

@@ -9,14 +9,17 @@ import math
 import pytest
 import torch
 
+from lhgs.context.cameras import Cameras
+from lhgs.context.clock import Clock
+from lhgs.context.render import Render
+from lhgs.context.setup import SetupContext
+from lhgs.context.step import StepContext
 from lhgs.errors import ConfigError
 from lhgs.init.gaussians import GaussianParams
 from lhgs.model.gaussians import GaussianModel, OptimConfig
 from lhgs.registry import build_config
 from lhgs.render import rasterize
 from lhgs.strategy.adc import ADC, SPLIT_SHRINK
-from lhgs.train.clock import Clock
-from lhgs.train.context import Cameras, Render, StepContext
 
 W, H = 100, 60
 PAPER = Clock(30_000)  # the paper clock itself: run step = paper step
@@ -78,7 +81,7 @@ def post(strategy, model, state, step, grads, clock=PAPER, **kw) -> StepContext:
 
 def test_statistics_are_ndc_gradient_norms_of_visible_views():
     model = make_model([[0, 0, 2]] * 3, [0.05] * 3, [0.5] * 3)
-    state = ADC().initialize_state(1.0)
+    state = ADC().initialize_state(SetupContext(scene_scale=1.0))
     g = [[[3e-6, 4e-6]] * 3, [[1e-6, -2e-6]] * 3]  # [C=2, N=3, 2]
     visible = [[True, True, False], [False, True, False]]
     post(ADC(), model, state, 1, g, visible=visible)
@@ -93,7 +96,7 @@ def test_refine_clones_small_splits_large_prunes_transparent_keeps_low_gradient(
     # x positions name the Gaussians: 0 clone, 1 split, 2 transparent, 3 low gradient, 4 oversized.
     model = make_model([[i, 0.0, 2.0] for i in range(5)], [0.005, 0.05, 0.005, 0.005, 0.5],
                        [0.5, 0.5, 0.001, 0.5, 0.5])
-    state = ADC().initialize_state(1.0)
+    state = ADC().initialize_state(SetupContext(scene_scale=1.0))
     parent_quat = model.params["quats"][1].detach().clone()
     post(ADC(), model, state, 600, x_grads([HIGH, HIGH, LOW, LOW, LOW]))
     assert state["last_refine"] == {"step": 600, "cloned": 1, "split": 1, "pruned": 1}
@@ -114,7 +117,7 @@ def test_split_is_deterministic_given_the_generator():
     runs = []
     for _ in range(2):
         model = make_model([[0.0, 0.0, 2.0]], [0.05], [0.5])
-        post(ADC(), model, ADC().initialize_state(1.0), 600, x_grads([HIGH]))
+        post(ADC(), model, ADC().initialize_state(SetupContext(scene_scale=1.0)), 600, x_grads([HIGH]))
         runs.append(model.means.detach().clone())
     torch.testing.assert_close(runs[0], runs[1], rtol=0, atol=0)
 
@@ -123,7 +126,7 @@ def test_oversized_gaussians_are_pruned_only_after_the_first_reset():
     adc = ADC()
     for step, survives in ((2900, True), (3100, False)):
         model = make_model([[0, 0, 2], [1, 0, 2]], [0.5, 0.05], [0.5, 0.5])
-        state = adc.initialize_state(1.0)
+        state = adc.initialize_state(SetupContext(scene_scale=1.0))
         post(adc, model, state, step, x_grads([LOW, LOW]))
         assert (len(model) == 2) == survives
         assert state["last_refine"]["pruned"] == (0 if survives else 1)
@@ -131,7 +134,8 @@ def test_oversized_gaussians_are_pruned_only_after_the_first_reset():
 
 def test_oversize_is_relative_to_the_scene_scale():
     model = make_model([[0, 0, 2]], [0.5], [0.5])
-    state = ADC().initialize_state(10.0)  # 0.5 m < 0.1 x 10 m; also grow_scale3d x 10 = 0.1 m < 0.5 m
+    # 0.5 m < 0.1 x 10 m; also grow_scale3d x 10 = 0.1 m < 0.5 m
+    state = ADC().initialize_state(SetupContext(scene_scale=10.0))
     post(ADC(), model, state, 3100, x_grads([LOW]))
     assert len(model) == 1
 
@@ -141,7 +145,7 @@ def test_absgrad_decides_by_the_absolute_gradient(absgrad):
     # Gaussian 0: high signed gradient, low absolute one; Gaussian 1 the reverse.
     model = make_model([[0, 0, 2], [1, 0, 2]], [0.005, 0.005], [0.5, 0.5])
     adc = ADC(absgrad=absgrad)
-    state = adc.initialize_state(1.0)
+    state = adc.initialize_state(SetupContext(scene_scale=1.0))
     post(adc, model, state, 600, x_grads([HIGH, LOW]), absgrads=x_grads([LOW, HIGH]))
     assert state["last_refine"]["cloned"] == 1
     assert model.means[2, 0].item() == (1.0 if absgrad else 0.0)
@@ -150,14 +154,14 @@ def test_absgrad_decides_by_the_absolute_gradient(absgrad):
 def test_absgrad_without_a_renderer_absgrad_is_an_error():
     model = make_model([[0, 0, 2]], [0.005], [0.5])
     with pytest.raises(ValueError, match="absgrad"):
-        post(ADC(absgrad=True), model, ADC().initialize_state(1.0), 1, x_grads([HIGH]))
+        post(ADC(absgrad=True), model, ADC().initialize_state(SetupContext(scene_scale=1.0)), 1, x_grads([HIGH]))
 
 
 @pytest.mark.parametrize("synthetic, grown", [(False, 0), (True, 1), (None, 0)])
 def test_the_synthetic_threshold_applies_on_synthetic_scenes(synthetic, grown):
     adc = ADC(grow_grad2d=8e-4, grow_grad2d_synthetic=4e-4)
     model = make_model([[0, 0, 2]], [0.005], [0.5])
-    state = adc.initialize_state(1.0)
+    state = adc.initialize_state(SetupContext(scene_scale=1.0))
     if synthetic is not None:
         state["synthetic"] = synthetic
     post(adc, model, state, 600, x_grads([6e-4 / (W / 2)]))  # 6e-4 in NDC
@@ -167,7 +171,7 @@ def test_the_synthetic_threshold_applies_on_synthetic_scenes(synthetic, grown):
 def test_the_opacity_reset_fires_on_the_mapped_step_and_not_after_refine_stop():
     adc, clock = ADC(), Clock(3000)  # reset every 300 steps, stop at 1500
     model = make_model([[0, 0, 2], [1, 0, 2]], [0.005, 0.005], [0.9, 0.006])
-    state = adc.initialize_state(1.0)
+    state = adc.initialize_state(SetupContext(scene_scale=1.0))
     for step in range(1, 300):
         post(adc, model, state, step, x_grads([LOW, LOW]), clock)
     torch.testing.assert_close(model.opacities, torch.tensor([0.9, 0.006]))
@@ -176,7 +180,7 @@ def test_the_opacity_reset_fires_on_the_mapped_step_and_not_after_refine_stop():
     assert state["n_resets"] == 1
     # Resets on the interval until refine stops, none after.
     late = make_model([[0, 0, 2]], [0.005], [0.9])
-    late_state = adc.initialize_state(1.0)
+    late_state = adc.initialize_state(SetupContext(scene_scale=1.0))
     post(adc, late, late_state, 1800, x_grads([LOW]), clock)
     assert late.opacities.item() == pytest.approx(0.9) and late_state["n_resets"] == 0
     post(adc, late, late_state, 1200, x_grads([LOW]), clock)
@@ -186,7 +190,7 @@ def test_the_opacity_reset_fires_on_the_mapped_step_and_not_after_refine_stop():
 def test_refine_milestones_follow_the_clock():
     adc, clock = ADC(), Clock(3000)  # paper 500 / 100 / 15000 -> run 50 / 10 / 1500
     model = make_model([[0, 0, 2]], [0.005], [0.5])
-    state = adc.initialize_state(1.0)
+    state = adc.initialize_state(SetupContext(scene_scale=1.0))
     refined = []
     for step in range(0, 1600):
         post(adc, model, state, step, x_grads([LOW]), clock)
@@ -199,7 +203,7 @@ def test_refine_milestones_follow_the_clock():
 
 def test_pruning_everything_leaves_an_empty_model_without_error():
     model = make_model([[0, 0, 2], [1, 0, 2]], [0.005, 0.5], [0.001, 0.002])
-    state = ADC().initialize_state(1.0)
+    state = ADC().initialize_state(SetupContext(scene_scale=1.0))
     post(ADC(), model, state, 3000, x_grads([LOW, LOW]))  # a refine and a reset step
     assert len(model) == 0 and state["last_refine"]["pruned"] == 2 and state["n_resets"] == 1
     assert state["grad2d"].shape == (0,)
@@ -237,10 +241,10 @@ def test_grow_and_prune_agree_with_gsplat_default_strategy():
     grads = torch.randn(2, n, 2, generator=g) * 4e-6
     visible = torch.rand(2, n, generator=g) > 0.3
     ours = ADC()
-    state = ours.initialize_state(1.0)
+    state = ours.initialize_state(SetupContext(scene_scale=1.0))
     ctx = post(ours, model, state, 3100, grads, visible=visible)
     ref = strategy_mod.DefaultStrategy()
-    ref_state = ref.initialize_state(1.0)
+    ref_state = ref.initialize_state(1.0)  # gsplat's protocol: the scene scale
     info = dict(ctx.render.meta, gaussian_ids=None)
     ref.step_post_backward(ref_params, ref_opts, ref_state, 3100, info)
     rec = state["last_refine"]
@@ -261,7 +265,7 @@ def test_statistics_through_the_real_renderer_cover_exactly_the_visible_gaussian
     image, _, meta = rasterize(model.means, model.quats, model.scales, model.opacities, model.colors, viewmats, Ks,
                                W, H, sh_degree=0, backend="torch")
     render = Render(image=image, raw_image=image, alphas=image[..., :1], depth=None, normals=None, meta=meta)
-    ctx = make_ctx(model, 1, render, ADC().initialize_state(1.0))
+    ctx = make_ctx(model, 1, render, ADC().initialize_state(SetupContext(scene_scale=1.0)))
     ADC().step_pre_backward(ctx)
     (image - torch.full_like(image, 0.3)).abs().mean().backward()
     ADC().step_post_backward(ctx)

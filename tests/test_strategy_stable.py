@@ -8,6 +8,7 @@ import math
 import pytest
 import torch
 
+from lhgs.context.setup import SetupContext
 from lhgs.errors import ConfigError
 from lhgs.registry import build_config
 from lhgs.strategy import overlap
@@ -63,19 +64,20 @@ def test_oversized_opaque_gaussians_in_the_overlap_are_kept():
     means = [FRONT, [0.1, 0.0, 3.0], BACK, [0.2, 0.0, 3.0]]
     scales, opacities = [0.5, 0.5, 0.5, 0.005], [0.9, 0.3, 0.9, 0.9]
     model = make_model(means, scales, opacities)
-    state = Stable().initialize_state(1.0)
+    state = Stable().initialize_state(SetupContext(scene_scale=1.0))
     post(Stable(), model, state, 3100, x_grads([LOW] * 4), train_cameras=TRAIN)
     assert state["last_refine"] == {"step": 3100, "cloned": 0, "split": 0, "pruned": 2, "kept_stable": 1}
     torch.testing.assert_close(model.means.detach(), torch.tensor([FRONT, [0.2, 0.0, 3.0]]))
     # ADC prunes all three oversized Gaussians.
     adc_model = make_model(means, scales, opacities)
-    post(ADC(), adc_model, ADC().initialize_state(1.0), 3100, x_grads([LOW] * 4), train_cameras=TRAIN)
+    post(ADC(), adc_model, ADC().initialize_state(SetupContext(scene_scale=1.0)), 3100, x_grads([LOW] * 4),
+         train_cameras=TRAIN)
     assert len(adc_model) == 1
 
 
 def test_low_opacity_pruning_is_unchanged():
     model = make_model([FRONT, FRONT], [0.005, 0.5], [0.001, 0.004])
-    state = Stable(keep_opacity=0.0).initialize_state(1.0)  # even a keep-everything threshold
+    state = Stable(keep_opacity=0.0).initialize_state(SetupContext(scene_scale=1.0))  # even a keep-everything threshold
     post(Stable(keep_opacity=0.0), model, state, 3100, x_grads([LOW, LOW]), train_cameras=TRAIN)
     assert len(model) == 0 and state["last_refine"]["kept_stable"] == 0
 
@@ -85,7 +87,7 @@ def test_the_first_prune_after_a_reset_judges_by_the_pre_reset_opacity():
     # 0: large (not oversized), split at 3100, which moves it behind the others;
     # 1: oversized, 0.9 before the reset; 2: oversized, 0.3 before the reset.
     model = make_model([[-0.1, 0.0, 3.0], [0.1, 0.0, 3.0], [0.05, 0.0, 3.0]], [0.05, 0.5, 0.5], [0.5, 0.9, 0.3])
-    state = stable.initialize_state(1.0)
+    state = stable.initialize_state(SetupContext(scene_scale=1.0))
     post(stable, model, state, 3000, x_grads([LOW] * 3), train_cameras=TRAIN)  # refine, then reset
     assert state["n_resets"] == 1 and len(model) == 3
     assert model.opacities.max().item() == pytest.approx(0.01)
@@ -102,7 +104,7 @@ def test_the_first_prune_after_a_reset_judges_by_the_pre_reset_opacity():
 
 def test_adc_prunes_right_after_a_reset():
     model = make_model([[0.1, 0.0, 3.0]], [0.5], [0.9])
-    state = ADC().initialize_state(1.0)
+    state = ADC().initialize_state(SetupContext(scene_scale=1.0))
     post(ADC(), model, state, 3000, x_grads([LOW]), train_cameras=TRAIN)
     post(ADC(), model, state, 3100, x_grads([LOW]), train_cameras=TRAIN)
     assert len(model) == 0
@@ -111,7 +113,7 @@ def test_adc_prunes_right_after_a_reset():
 def test_two_resets_without_a_prune_keep_the_larger_record():
     stable = Stable(refine_every=7000)  # resets at 3000 and 6000, first prune at 7000
     model = make_model([FRONT], [0.5], [0.9])
-    state = stable.initialize_state(1.0)
+    state = stable.initialize_state(SetupContext(scene_scale=1.0))
     post(stable, model, state, 3000, x_grads([LOW]), train_cameras=TRAIN)
     model.params["opacities"].data.fill_(math.log(0.2 / 0.8))
     post(stable, model, state, 6000, x_grads([LOW]), train_cameras=TRAIN)

@@ -9,21 +9,20 @@ import json
 import pytest
 import torch
 
+from lhgs.context.clock import Clock
+from lhgs.context.render import Needs, render_views
 from lhgs.data.capture import Capture
+from lhgs.data.views import load_scene, scene_scale
 from lhgs.eval.image_metrics import psnr
 from lhgs.init.cache import load_or_run
 from lhgs.init.gaussians import init_gaussians
 from lhgs.model.gaussians import GaussianModel
 from lhgs.registry import build_config
-from lhgs.regularizer.base import Needs
 from lhgs.train import loop
-from lhgs.train.clock import Clock
 from lhgs.train.config import build_modules, load_train_config
 from lhgs.train.guard import NonFiniteError
 from lhgs.train.loop import train
-from lhgs.train.render_views import render_views
 from lhgs.train.run import run
-from lhgs.train.scene_data import load_scene, scene_scale
 from tests.train_scenes import cache_env, one_thread, smoke_capture  # noqa: F401  (module-wide autouse fixtures)
 
 # Smoke profile, a 3k-point scaffold, the compiled CPU kernel: a step takes milliseconds.
@@ -68,7 +67,7 @@ def test_training_raises_test_psnr(capture):
     trained = train(capture, cfg)
     start = initial_model(capture, cfg)
     assert trained.steps_done == 100 and len(trained.model) == len(start)
-    test, backend = trained.scene.test, trained.modules.backend
+    test, backend = trained.scene.test, trained.backend
     before = mean_psnr(render_test_views(start, test, backend), test.images)
     after = mean_psnr(render_test_views(trained.model, test, backend), test.images)
     # Floors: the initial render (opacity 0.1 everywhere, so too dark: ~14 dB here), and the image
@@ -117,8 +116,8 @@ def three_step_runs(capture):
 def max_image_difference(runs: dict) -> float:
     cpu, ref = runs["cpu"], runs["torch"]
     assert len(cpu.model) == len(ref.model) > 3000  # both split, alike
-    return float((render_test_views(cpu.model, cpu.scene.test, cpu.modules.backend)
-                  - render_test_views(ref.model, ref.scene.test, ref.modules.backend)).abs().max())
+    return float((render_test_views(cpu.model, cpu.scene.test, cpu.backend)
+                  - render_test_views(ref.model, ref.scene.test, ref.backend)).abs().max())
 
 
 def test_backends_render_one_model_alike(three_step_runs):

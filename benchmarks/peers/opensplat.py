@@ -384,16 +384,16 @@ def score(capture_dir: str | Path, run_dir: str | Path, max_width: int = 160) ->
     Gaussians with a non-finite value (OpenSplat leaves a few NaN ones) are dropped before
     rendering and counted in ``n_nonfinite_dropped``; ``n_gaussians`` counts the rest.
     """
+    from lhgs.context.render import Needs
     from lhgs.data.capture import Capture
+    from lhgs.data.views import load_scene
     from lhgs.eval.lpips import Unavailable
     from lhgs.eval.predictions import write_predictions
     from lhgs.eval.score import score_views
     from lhgs.model.gaussians import GaussianModel, OptimConfig, sh_degree_of
     from lhgs.pose.off import NoPose
     from lhgs.registry import get
-    from lhgs.regularizer.base import Needs
     from lhgs.tone.off import NoTone
-    from lhgs.train.scene_data import load_scene
 
     capture, run_dir = Capture.load(capture_dir), Path(run_dir)
     record = json.loads((run_dir / "checkpoints.json").read_text())

@@ -18,12 +18,11 @@ import numpy as np
 import torch
 from torch import Tensor
 
+from lhgs.context.cameras import Cameras
+from lhgs.context.render import Needs, Render, render_views
 from lhgs.model.base import Model
-from lhgs.regularizer.base import Needs
 from lhgs.render.backend.config import RendererConfig
 from lhgs.run.atomic import write_json_atomic
-from lhgs.train.context import Cameras, Render
-from lhgs.train.render_views import render_views
 
 VIEWS = "views.json"
 

@@ -10,11 +10,11 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
+from lhgs.context.cameras import Cameras
+from lhgs.context.render import render_views
 from lhgs.model.base import Model
 from lhgs.regularizer.photometric import Photometric
 from lhgs.render.backend.config import RendererConfig
-from lhgs.train.context import Cameras
-from lhgs.train.render_views import render_views
 
 
 def refine_test_views(model: Model, cameras: Cameras, images: Tensor, pose: torch.nn.Module,

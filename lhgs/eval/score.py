@@ -10,7 +10,6 @@ nearest, since 0 means "no value").
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
@@ -19,13 +18,13 @@ import numpy as np
 import torch
 
 from lhgs.data.capture import Capture
+from lhgs.data.resize import resize
 from lhgs.eval.depth_metrics import abs_rel
 from lhgs.eval.image_metrics import psnr, ssim
 from lhgs.eval.lpips import Unavailable
 from lhgs.eval.pose_metrics import pose_errors
 from lhgs.eval.predictions import read_views
 from lhgs.eval.tone_metrics import tone_errors
-from lhgs.train.scene_data import resize
 
 
 def score_views(capture: Capture, folder: Path, lpips_model: Any) -> dict[str, Any]:
@@ -74,7 +73,3 @@ def score_tone(capture: Capture, frames: list[int], gains: list, biases: list) -
         return None
     true = np.array([e.gain for e in exposures])
     return tone_errors(np.asarray(gains), np.asarray(biases), true)
-
-
-def read_json(path: Path) -> dict:
-    return json.loads(path.read_text())

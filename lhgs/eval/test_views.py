@@ -12,7 +12,19 @@ from __future__ import annotations
 
 import numpy as np
 import torch
-from torch import Tensor
+from torch import Tensor, nn
+
+from lhgs.eval.config import EvalConfig
+from lhgs.eval.trained import Trained
+
+
+def starting_corrections(trained: Trained, eval_cfg: EvalConfig) -> tuple[nn.Module, nn.Module]:
+    """Pose and tone modules over the test views, started from their training neighbours' corrections."""
+    train_ids, test_ids = trained.scene.train.frame_ids, trained.scene.test.frame_ids
+    pose, tone = eval_cfg.ttr_pose.build(len(test_ids)), eval_cfg.ttr_tone.build(len(test_ids))
+    pose.set_rows(interpolate_rows(trained.pose.rows(), train_ids, test_ids))
+    tone.set_rows(interpolate_rows(trained.tone.rows(), train_ids, test_ids))
+    return pose, tone
 
 
 def neighbour_weights(train_ids: list[int], test_ids: list[int]) -> tuple[Tensor, Tensor, Tensor]:

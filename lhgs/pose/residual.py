@@ -21,9 +21,9 @@ import torch
 from torch import Tensor, nn
 
 from lhgs.config import require_positive
+from lhgs.context.decaying_adam import DecayingAdam
 from lhgs.registry import register
 from lhgs.render.camera.covariance import quat_to_rotmat
-from lhgs.train.decaying_adam import DecayingAdam
 
 
 @register("pose", "residual")

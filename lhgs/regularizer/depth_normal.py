@@ -24,8 +24,9 @@ import torch
 from torch import Tensor
 
 from lhgs.config import require_non_negative
+from lhgs.context.render import Needs
+from lhgs.context.step import StepContext
 from lhgs.registry import register
-from lhgs.regularizer.base import Needs
 from lhgs.regularizer.masks import (
     COVERAGE_ALPHA,
     covered,
@@ -34,7 +35,6 @@ from lhgs.regularizer.masks import (
     nonzero_vectors,
     pair_masks,
 )
-from lhgs.train.context import StepContext
 
 
 @register("regularizer", "depth_normal")

@@ -26,10 +26,10 @@ import torch
 from torch import Tensor
 
 from lhgs.config import require_non_negative, require_positive
+from lhgs.context.render import Needs
+from lhgs.context.step import StepContext
 from lhgs.registry import register
-from lhgs.regularizer.base import Needs
 from lhgs.regularizer.depth_patches import edge_aware_smoothness, margin_l2, normalized_patches
-from lhgs.train.context import StepContext
 
 # The hard pass's fixed opacity (DNGaussian's render_for_depth).
 HARD_OPACITY = 0.95

@@ -17,9 +17,9 @@ import torch
 from torch import Tensor
 
 from lhgs.config import require_non_negative
+from lhgs.context.render import Needs
+from lhgs.context.step import StepContext
 from lhgs.registry import register
-from lhgs.regularizer.base import Needs
-from lhgs.train.context import StepContext
 
 # The opacity that splits the binarization's two sides (DNGaussian).
 OPACITY_SPLIT = 0.2

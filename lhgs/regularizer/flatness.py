@@ -12,9 +12,9 @@ from typing import ClassVar
 from torch import Tensor
 
 from lhgs.config import require_non_negative
+from lhgs.context.render import Needs
+from lhgs.context.step import StepContext
 from lhgs.registry import register
-from lhgs.regularizer.base import Needs
-from lhgs.train.context import StepContext
 
 
 @register("regularizer", "flatness")

@@ -12,10 +12,10 @@ from dataclasses import dataclass
 from torch import Tensor
 
 from lhgs.config import require_non_negative
+from lhgs.context.render import Needs
+from lhgs.context.step import StepContext
 from lhgs.registry import register
-from lhgs.regularizer.base import Needs
 from lhgs.regularizer.masks import COVERAGE_ALPHA, covered, masked_mean, nonzero_vectors
-from lhgs.train.context import StepContext
 
 # Guards the cosine's denominator; real normals are unit length, far above it.
 _NORM_EPS = 1e-8

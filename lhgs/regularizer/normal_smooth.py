@@ -16,10 +16,10 @@ from dataclasses import dataclass
 from torch import Tensor
 
 from lhgs.config import require_non_negative
+from lhgs.context.render import Needs
+from lhgs.context.step import StepContext
 from lhgs.registry import register
-from lhgs.regularizer.base import Needs
 from lhgs.regularizer.masks import COVERAGE_ALPHA, covered, forward_differences, masked_mean, pair_masks
-from lhgs.train.context import StepContext
 
 
 @register("regularizer", "normal_smooth")

@@ -15,10 +15,10 @@ from dataclasses import dataclass
 from torch import Tensor
 
 from lhgs.config import require_non_negative
+from lhgs.context.render import Needs
+from lhgs.context.step import StepContext
 from lhgs.eval.ssim import ssim_map
 from lhgs.registry import register
-from lhgs.regularizer.base import Needs
-from lhgs.train.context import StepContext
 
 SSIM_EPS = 1e-12  # kornia's denominator term, kept so both give the same value
 

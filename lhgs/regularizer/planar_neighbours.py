@@ -20,11 +20,11 @@ from scipy.spatial import cKDTree
 from torch import Tensor
 
 from lhgs.config import require_non_negative, require_positive
+from lhgs.context.render import Needs
+from lhgs.context.step import StepContext
 from lhgs.model.gaussians import GaussianModel
-from lhgs.regularizer.base import Needs
 from lhgs.render.camera.covariance import quat_to_rotmat
 from lhgs.render.colour.normals import smallest_axis
-from lhgs.train.context import StepContext
 
 CACHE = "planar_neighbours"
 STEP_NORMALS = "step_normals"

@@ -11,10 +11,10 @@ import torch
 from torch import Tensor
 
 from lhgs.config import require_non_negative
+from lhgs.context.render import Needs
+from lhgs.context.step import StepContext
 from lhgs.model.scaffold import volume_regularizer
 from lhgs.registry import register
-from lhgs.regularizer.base import Needs
-from lhgs.train.context import StepContext
 
 
 @register("regularizer", "scaffold_volume")

@@ -14,16 +14,16 @@ Differences from gsplat:
 - The reset fires: gsplat's ``step % reset_every == 0 & step > 0`` parses as
   ``step % reset_every == (0 & step) > 0`` and is never true.
 - Two gradient thresholds: ``grow_grad2d`` on real captures, ``grow_grad2d_synthetic`` on
-  synthetic ones. The trainer puts ``state["synthetic"]`` (bool) into the state dict before the
-  first step; absent means False (real). The protocol's ``initialize_state(scene_scale)`` is
-  kept as it is.
+  synthetic ones (``SetupContext.synthetic``, kept as ``state["synthetic"]``).
 - Cloned Gaussians inherit the parent's Adam moments (``lhgs.model.surgery``); gsplat and
   graphdeco start them at zero.
 
-State (``initialize_state``): ``scene_scale``; ``grad2d`` and ``count`` ([N] tensors, created
-on the first step); ``n_resets``; ``last_refine`` = {"step", "cloned", "split", "pruned"} of
-the latest refine (None before the first). An empty model after pruning is a defined outcome:
-nothing here fails on N = 0, and the trainer stops.
+State (``initialize_state``, from the run's ``SetupContext``): ``scene_scale``; ``synthetic``;
+``planar`` ([N] bool or None: the init's planar flags, kept in step by the surgery; what
+GeoGaussian's densification and plane terms act on); ``grad2d`` and ``count`` ([N] tensors,
+created on the first step); ``n_resets`` (reported through ``summary``); ``last_refine`` =
+{"step", "cloned", "split", "pruned"} of the latest refine (None before the first). An empty
+model after pruning is a defined outcome: nothing here fails on N = 0, and the trainer stops.
 """
 
 from __future__ import annotations
@@ -35,9 +35,10 @@ import torch
 from torch import Tensor
 
 from lhgs.config import require_non_negative, require_positive
+from lhgs.context.setup import SetupContext
+from lhgs.context.step import StepContext
 from lhgs.model import surgery
 from lhgs.registry import register
-from lhgs.train.context import StepContext
 
 # Children per split and the scale divisor (3DGS, gsplat: fixed).
 SPLIT_CHILDREN = 2
@@ -89,8 +90,12 @@ class ADC:
                              "(the reset value 2 x prune_opa is an opacity)")
 
     # Hooks ---------------------------------------------------------------------------------
-    def initialize_state(self, scene_scale: float) -> dict[str, Any]:
-        return {"scene_scale": scene_scale, "grad2d": None, "count": None, "n_resets": 0, "last_refine": None}
+    def initialize_state(self, setup: SetupContext) -> dict[str, Any]:
+        return {"scene_scale": setup.scene_scale, "grad2d": None, "count": None, "n_resets": 0, "last_refine": None,
+                "synthetic": setup.synthetic, "planar": setup.planar}
+
+    def summary(self, state: dict[str, Any]) -> dict[str, Any]:
+        return {"n_resets": state["n_resets"]}
 
     def step_pre_backward(self, ctx: StepContext) -> None:
         means2d = _meta(ctx)["means2d"]

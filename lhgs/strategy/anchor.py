@@ -30,9 +30,10 @@ import torch
 from torch import Tensor
 
 from lhgs.config import require_positive
+from lhgs.context.setup import SetupContext
+from lhgs.context.step import StepContext
 from lhgs.model import surgery
 from lhgs.registry import register
-from lhgs.train.context import StepContext
 
 # Proposal levels and their grid factors (Scaffold-GS: update_depth 3, update_init_factor 16,
 # update_hierachy_factor 4).
@@ -69,9 +70,12 @@ class AnchorStrategy:
         if self.absgrad:
             raise ValueError("absgrad = true: Scaffold-GS grows anchors from the plain 2D gradient")
 
-    def initialize_state(self, scene_scale: float) -> dict[str, Any]:
+    def initialize_state(self, setup: SetupContext) -> dict[str, Any]:
         return {"opacity_accum": None, "anchor_views": None, "grad_accum": None, "grad_views": None,
                 "last_refine": None}
+
+    def summary(self, state: dict[str, Any]) -> dict[str, Any]:
+        return {"n_resets": 0}  # it never resets opacities
 
     def step_pre_backward(self, ctx: StepContext) -> None:
         means2d = ctx.render.meta["means2d"]

@@ -20,10 +20,10 @@ from dataclasses import dataclass
 import torch
 from torch import Tensor
 
+from lhgs.context.step import StepContext
 from lhgs.registry import register
 from lhgs.render.camera.covariance import quat_to_rotmat
 from lhgs.strategy.adc import ADC
-from lhgs.train.context import StepContext
 
 
 @register("strategy", "geometric")

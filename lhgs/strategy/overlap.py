@@ -12,7 +12,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-from lhgs.train.context import Cameras
+from lhgs.context.cameras import Cameras
 
 # Points per batch: bounds the [F, chunk, 3] camera-frame tensor to a few tens of MB.
 CHUNK = 1 << 16

@@ -28,10 +28,11 @@ import torch
 from torch import Tensor
 
 from lhgs.config import require_positive
+from lhgs.context.setup import SetupContext
+from lhgs.context.step import StepContext
 from lhgs.registry import register
 from lhgs.strategy.adc import ADC
 from lhgs.strategy.overlap import views_containing
-from lhgs.train.context import StepContext
 
 PRE_RESET = "pre_reset_opacity"
 
@@ -52,8 +53,8 @@ class Stable(ADC):
         if not 0.0 <= self.keep_opacity < 1.0:
             raise ValueError(f"keep_opacity = {self.keep_opacity}: must lie in [0, 1)")
 
-    def initialize_state(self, scene_scale: float) -> dict[str, Any]:
-        return {**super().initialize_state(scene_scale), PRE_RESET: None}
+    def initialize_state(self, setup: SetupContext) -> dict[str, Any]:
+        return {**super().initialize_state(setup), PRE_RESET: None}
 
     def _prune(self, ctx: StepContext) -> dict[str, int]:
         low = self._low_opacity_mask(ctx)

@@ -18,8 +18,8 @@ import torch
 from torch import Tensor, nn
 
 from lhgs.config import require_positive
+from lhgs.context.decaying_adam import DecayingAdam
 from lhgs.registry import register
-from lhgs.train.decaying_adam import DecayingAdam
 
 
 @register("tone", "affine")

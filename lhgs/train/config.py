@@ -20,13 +20,11 @@ from typing import Any, Literal
 
 from lhgs.config import UNKNOWN_SOURCE, from_dict, require_positive, to_dict
 from lhgs.errors import ConfigError
-from lhgs.eval.lpips import LPIPSConfig
+from lhgs.eval.config import EvalConfig
 from lhgs.init.gaussians import GaussianInitConfig
 from lhgs.model.gaussians import OptimConfig
-from lhgs.pose.residual import ResidualPose
 from lhgs.registry import build_config
 from lhgs.registry import get as get_entry
-from lhgs.tone.affine import AffineTone
 from lhgs.train.limits import LimitsConfig
 
 SLOT_TABLES = ("model", "init", "strategy", "pose", "tone", "backend")
@@ -45,31 +43,12 @@ class DataConfig:
 
 
 @dataclass(frozen=True)
-class EvalConfig:
-    # Paper steps between two points of curve.csv (test PSNR/SSIM against training time).
-    curve_every: int = 1000
-    # Test-time refinement steps, every test view at once (the paper: 20k, after CF-3DGS).
-    ttr_steps: int = 20000
-    # Test-time refinement of test views' poses and tones; no view is held (no gauge: the
-    # Gaussians are frozen). Same learning rates as training's corrections.
-    ttr_pose: ResidualPose = field(default_factory=lambda: ResidualPose(hold_first=False))
-    ttr_tone: AffineTone = field(default_factory=lambda: AffineTone(hold_first=False))
-    # LPIPS weights (local files); unset: LPIPS is recorded as unavailable, with the reason.
-    lpips: LPIPSConfig = field(default_factory=LPIPSConfig)
-
-    def validate(self) -> None:
-        require_positive(self, "curve_every")
-        if self.ttr_steps < 0:
-            raise ValueError(f"ttr_steps = {self.ttr_steps}: must be >= 0")
-
-
-@dataclass(frozen=True)
 class TrainConfig:
     # The method's name as it appears in tables (the method file sets it).
     method: str = "custom"
     # The profile it ran under (smoke, cpu, paper).
     profile: str = "custom"
-    # Training steps, one training view per step (3DGS). Milestones scale with it (lhgs.train.clock).
+    # Training steps, one training view per step (3DGS). Milestones scale with it (lhgs.context.clock).
     steps: int = 30000
     seed: int = 0
     # Numerics mode (lhgs.numerics): "reproducible" gives the same bits on every x86-64-v3 CPU at

@@ -12,43 +12,26 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass, field
-from functools import partial, reduce
+from functools import reduce
 
 import torch
 
+from lhgs.context.cameras import Cameras
+from lhgs.context.clock import Clock
+from lhgs.context.render import Needs, RenderCall
+from lhgs.context.setup import SetupContext
+from lhgs.context.step import Priors, StepContext
 from lhgs.data.capture import Capture
+from lhgs.data.views import ViewSet, load_scene, scene_scale
+from lhgs.eval.trained import Trained
 from lhgs.init.cache import load_or_run
 from lhgs.init.gaussians import init_gaussians
 from lhgs.model.base import Model
-from lhgs.regularizer.base import Needs
 from lhgs.render.validation import RenderInputError
-from lhgs.train.clock import Clock
 from lhgs.train.config import Modules, TrainConfig, build_modules
-from lhgs.train.context import Cameras, Priors, StepContext
 from lhgs.train.guard import check_finite
 from lhgs.train.progress import Progress
-from lhgs.train.render_views import render_views
-from lhgs.train.scene_data import SceneData, ViewSet, load_scene, scene_scale
 from lhgs.train.stopwatch import Stopwatch
-
-
-@dataclass
-class Trained:
-    """What training leaves for evaluation."""
-
-    model: Model  # a ``model`` registry entry's built model
-    pose: torch.nn.Module  # per-training-frame corrections (rows() gives them)
-    tone: torch.nn.Module
-    scene: SceneData
-    modules: Modules
-    train_s: float  # wall-clock seconds of training, evaluation excluded
-    init_s: float  # seconds the init took, or the cache read on a hit
-    init_cache_hit: bool = False
-    steps_done: int = 0
-    stage_s: dict = field(default_factory=dict)  # seconds per step stage, summed over the run
-    strategy_state: dict = field(default_factory=dict)
-
 
 # Called at curve points with (step, train_s, trained-so-far); its time is not training time.
 CurveHook = Callable[[int, float, Trained], None]
@@ -78,17 +61,15 @@ def train(capture: Capture, cfg: TrainConfig, on_curve: CurveHook | None = None,
             views.cameras.viewmats = torch.as_tensor(init.viewmats[views.frame_ids],
                                                      dtype=torch.float32).reshape(-1, 4, 4)
     n_train = len(train_views.frame_ids)
-    pose, tone = modules.pose.build(n_train), modules.tone.build(n_train)
+    setup = SetupContext(scene_scale=scale, synthetic=scene.synthetic, planar=start.planar, n_train_views=n_train)
+    pose, tone = modules.pose.build(setup.n_train_views), modules.tone.build(setup.n_train_views)
     aux_optims = [o for o in (modules.pose.optimizer(pose, cfg.steps), modules.tone.optimizer(tone, cfg.steps)) if o]
     strategy = modules.strategy
-    state = strategy.initialize_state(scale)
-    state["synthetic"] = scene.synthetic
-    # [N] bool, kept in step by the surgery: which Gaussians started flat on a plane (GeoGaussian's
-    # planar points; what its densification and plane terms act on).
-    state["planar"] = start.planar
+    state = strategy.initialize_state(setup)
     clock = Clock(cfg.steps)
     watch = Stopwatch()
-    trained = Trained(model, pose, tone, scene, modules, 0.0, init_s, hit, stage_s=watch.seconds, strategy_state=state)
+    trained = Trained(model, pose, tone, scene, modules.backend, init_s=init_s, init_cache_hit=hit,
+                      stage_s=watch.seconds, strategy_state=state)
     cams = train_views.cameras
     order = torch.empty(0, dtype=torch.long)
     train_s, tick = 0.0, time.perf_counter()
@@ -101,15 +82,16 @@ def train(capture: Capture, cfg: TrainConfig, on_curve: CurveHook | None = None,
         ids, order = order[:1], order[1:]
         model.schedule(clock.progress(step))
         viewmats = pose(cams.viewmats[ids], ids)
+        call = RenderCall(model, viewmats, cams.Ks[ids], cams.width, cams.height, modules.backend,
+                          model.active_sh_degree(clock.paper(step)))
         with _step_named(step, model, viewmats):
-            render = render_views(model, viewmats, cams.Ks[ids], cams.width, cams.height, modules.backend,
-                                  model.active_sh_degree(clock.paper(step)), needs, strategy.absgrad)
+            render = call(needs, strategy.absgrad)
         render.image = tone(render.raw_image, ids)
         watch.lap("render")
-        ctx = StepContext(step, clock, model, ids, Cameras(viewmats, cams.Ks[ids], cams.width, cams.height), cams,
-                          train_views.images[ids], render, _priors(train_views, ids), state, generator,
-                          rerender=partial(render_views, model, viewmats, cams.Ks[ids], cams.width, cams.height,
-                                           modules.backend, model.active_sh_degree(clock.paper(step))))
+        ctx = StepContext(step=step, clock=clock, model=model, frame_ids=ids,
+                          cameras=Cameras(viewmats, call.Ks, cams.width, cams.height), train_cameras=cams,
+                          target=train_views.images[ids], render=render, priors=_priors(train_views, ids),
+                          state=state, generator=generator, rerender=call)
         strategy.step_pre_backward(ctx)
         ctx.losses = {name: term.weight * term.loss(ctx) for name, term in modules.regularizers.items() if term.weight}
         loss = sum(ctx.losses.values())
@@ -138,6 +120,7 @@ def train(capture: Capture, cfg: TrainConfig, on_curve: CurveHook | None = None,
             with torch.no_grad(), _step_named(step, model):
                 on_curve(step + 1, train_s, trained)
         tick = time.perf_counter()
+    trained.summary = strategy.summary(state)
     return trained
 
 

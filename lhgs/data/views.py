@@ -5,16 +5,16 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import cv2
 import numpy as np
 import torch
 from torch import Tensor
 
+from lhgs.context.cameras import Cameras
+from lhgs.context.render import Needs
 from lhgs.data.capture import Capture
+from lhgs.data.resize import resize
 from lhgs.geometry.convention import normals_gl_to_cv
-from lhgs.regularizer.base import Needs
 from lhgs.render.colour.normals import camera_centres
-from lhgs.train.context import Cameras
 
 
 @dataclass
@@ -71,13 +71,6 @@ def _views(capture: Capture, ids: list[int], max_width: int | None, needs: Needs
     if needs.prior_depth:
         views.prior_depths = _stack([resize(capture.prior_depth_as_depth(i), size) for i in ids], (size[1], size[0]))
     return views
-
-
-def resize(arr: np.ndarray, size: tuple[int, int], interpolation: int = cv2.INTER_AREA) -> np.ndarray:
-    """``arr`` [H, W, ...] at ``size`` (W, H); the area filter by default, as training reads images."""
-    if (arr.shape[1], arr.shape[0]) == size:
-        return arr
-    return cv2.resize(arr, size, interpolation=interpolation)
 
 
 def _normal_cv(normal_gl: np.ndarray) -> np.ndarray:

@@ -14,33 +14,10 @@ from typing import Any
 import torch
 from torch import Tensor
 
+from lhgs.context.cameras import Cameras
+from lhgs.context.clock import Clock
+from lhgs.context.render import Render
 from lhgs.model.base import Model
-from lhgs.train.clock import Clock
-
-
-@dataclass
-class Cameras:
-    """Pinhole cameras of a set of frames, in the renderer's convention."""
-
-    viewmats: Tensor  # [F, 4, 4] OpenCV world-to-camera, metres
-    Ks: Tensor  # [F, 3, 3] pixels
-    width: int
-    height: int
-
-    def __len__(self) -> int:
-        return int(self.viewmats.shape[0])
-
-
-@dataclass
-class Render:
-    """One step's render of C views."""
-
-    image: Tensor  # [C, H, W, 3] display (sRGB-encoded) colours, after the tone module
-    raw_image: Tensor  # [C, H, W, 3] before the tone module
-    alphas: Tensor  # [C, H, W, 1]
-    depth: Tensor | None  # [C, H, W, 1] expected z-depth (metres), where a module asked for it
-    normals: Tensor | None  # [C, H, W, 3] unit camera-frame normals (OpenCV axes), where asked
-    meta: dict[str, Any]  # the renderer's meta: means2d (with .grad / .absgrad), radii, ...
 
 
 @dataclass
@@ -52,7 +29,7 @@ class Priors:
     normal: Tensor | None = None  # [C, H, W, 3] unit normals, camera frame, OpenCV axes, facing the camera
 
 
-@dataclass
+@dataclass(kw_only=True)
 class StepContext:
     step: int  # 0-based step of this run
     clock: Clock

@@ -1,16 +1,47 @@
 """One render of a set of views of the model through the configured backend, with the extra
-channels (depth, normals) that some module needs and nothing else."""
+channels (depth, normals) that some module needs and nothing else; and ``RenderCall``, the one
+call of a step that its first render and any term's own pass (``StepContext.rerender``) share."""
 
 from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
 
 import torch
 from torch import Tensor
 
 from lhgs.model.base import Model, Renderables
-from lhgs.regularizer.base import Needs
 from lhgs.render.backend.config import RendererConfig
 from lhgs.render.backend.select import resolve_backend
-from lhgs.train.context import Render
+
+
+@dataclass(frozen=True)
+class Needs:
+    """What the modules read of a render and of the priors; the trainer renders depth or normals,
+    and loads priors, only when some module asks."""
+
+    depth: bool = False  # ctx.render.depth
+    normals: bool = False  # ctx.render.normals
+    prior_depth: bool = False  # ctx.priors.depth
+    prior_normal: bool = False  # ctx.priors.normal
+
+    def __or__(self, other: Needs) -> Needs:
+        return Needs(*(a or b for a, b in zip(
+            (self.depth, self.normals, self.prior_depth, self.prior_normal),
+            (other.depth, other.normals, other.prior_depth, other.prior_normal),
+        )))
+
+
+@dataclass
+class Render:
+    """One render of C views."""
+
+    image: Tensor  # [C, H, W, 3] display (sRGB-encoded) colours, after the tone module
+    raw_image: Tensor  # [C, H, W, 3] before the tone module
+    alphas: Tensor  # [C, H, W, 1]
+    depth: Tensor | None  # [C, H, W, 1] expected z-depth (metres), where a module asked for it
+    normals: Tensor | None  # [C, H, W, 3] unit camera-frame normals (OpenCV axes), where asked
+    meta: dict[str, Any]  # the renderer's meta: means2d (with .grad / .absgrad), radii, ...
 
 
 def render_views(model: Model, viewmats: Tensor, Ks: Tensor, width: int, height: int,
@@ -50,3 +81,22 @@ def _render_group(g: Renderables, viewmats: Tensor, Ks: Tensor, width: int, heig
     image = out[..., :3]  # [C, H, W, 3]
     depth = out[..., 3:4] if needs.depth else None  # [C, H, W, 1] metres
     return Render(image=image, raw_image=image, alphas=alphas, depth=depth, normals=meta.get("normals"), meta=meta)
+
+
+@dataclass(frozen=True)
+class RenderCall:
+    """The views of one step (``viewmats`` [C, 4, 4], ``Ks`` [C, 3, 3]) bound to the model, the
+    backend and the step's SH degree; called with the channels wanted (and ``replace``)."""
+
+    model: Model
+    viewmats: Tensor
+    Ks: Tensor
+    width: int
+    height: int
+    backend: RendererConfig
+    sh_degree: int
+
+    def __call__(self, needs: Needs = Needs(), absgrad: bool = False,
+                 replace: dict[str, Tensor] | None = None) -> Render:
+        return render_views(self.model, self.viewmats, self.Ks, self.width, self.height, self.backend,
+                            self.sh_degree, needs, absgrad, replace)
