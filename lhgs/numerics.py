@@ -173,13 +173,19 @@ def kernel_threads() -> int:
     return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
 
 
-def apply_threads() -> None:
-    """Set torch's, the compiled kernels' and numba's thread counts for this mode (call at a run's start)."""
+def apply_runtime() -> None:
+    """Set this mode's runtime settings (call at a run's start): torch's, the compiled kernels' and
+    numba's thread counts, and in the reproducible mode torch's deterministic kernels. Without
+    them an accumulating index (the backward of ``x[idx]`` with repeated indices) adds with
+    atomics across threads once it exceeds torch's grain size, in whatever order the threads run."""
     import numba
     import torch
 
     kernels = kernel_threads()
-    torch.set_num_threads(TORCH_THREADS if active() == "reproducible" else kernels)
+    reproducible = active() == "reproducible"
+    torch.set_num_threads(TORCH_THREADS if reproducible else kernels)
+    # warn_only: an op with no deterministic CPU kernel warns instead of failing the run.
+    torch.use_deterministic_algorithms(reproducible, warn_only=True)
     numba.set_num_threads(min(kernels, numba.config.NUMBA_NUM_THREADS))
     from lhgs.render.cpu import extension as cpu_extension
 

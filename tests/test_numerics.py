@@ -145,6 +145,25 @@ def test_a_run_is_identical_at_one_and_two_kernel_threads(capture, reference_run
     assert one == reference_run
 
 
+def test_an_accumulating_index_adds_in_one_order():
+    # The backward of x[idx] with repeated indices, far above torch's grain size (32768), at two
+    # threads: the atomics of torch's parallel kernel would add in the threads' order (what made
+    # GeoGaussian's neighbourhood terms differ run to run); the reproducible mode runs it serially.
+    numerics.apply_runtime()
+    assert torch.are_deterministic_algorithms_enabled() and torch.get_num_threads() == numerics.TORCH_THREADS
+    g = torch.Generator().manual_seed(0)
+    idx = torch.randint(0, 50, (400_000,), generator=g)
+    weights = torch.rand(400_000, 3, generator=g) * 1e3
+
+    def grad() -> bytes:
+        x = torch.zeros(50, 3, requires_grad=True)
+        (x[idx] * weights).sum().backward()
+        return x.grad.numpy().tobytes()
+
+    first = grad()
+    assert all(grad() == first for _ in range(5))
+
+
 def test_a_sweep_refuses_to_mix_modes(tmp_path):
     from lhgs.cli import main
 

@@ -117,3 +117,16 @@ def test_a_reference_without_a_seed_column_reads_as_seed_0(tmp_path):
     ref.write_text("scene,label,metric,value\nbedroom,3dgs,psnr,27.1\n")
     assert read_reference(ref)["seed"].tolist() == [0]
     assert regress(make_runs(tmp_path / "runs", {0: 27.0}), ref) == 0
+
+
+def test_exact_asks_for_every_seed_to_its_last_written_digit(tmp_path, capsys):
+    ref = write_ref(tmp_path / "ref.csv", "psnr", {0: 27.1234, 1: 27.5})
+    # Equal as the reference writes values (6 significant digits), though not in the 7th.
+    assert regress(make_runs(tmp_path / "same", {0: 27.12340004, 1: 27.5}), ref, "--exact") == 0
+    assert "all 2 reference values equal" in capsys.readouterr().out
+    # Within every tolerance, yet one seed moved in its 5th decimal: exact fails and says which.
+    moved = make_runs(tmp_path / "moved", {0: 27.12346, 1: 27.5})
+    assert regress(moved, ref) == 0
+    assert regress(moved, ref, "--exact") == 1
+    assert "now differs: seed 0: 27.1235 against 27.1234 | tol exact" in capsys.readouterr().out
+    assert regress(moved, ref, "--exact", "--tol", "psnr=1") == 2

@@ -13,6 +13,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="reference (scene, label, seed, metric, value), its environment beside it in X.env.json")
     parser.add_argument("--tol", default=None,
                         help="absolute tolerances, e.g. psnr=0.3,ssim=0.01, instead of those from the seeds' spread")
+    parser.add_argument("--exact", action="store_true",
+                        help="every seed's value must equal the reference's to its last written digit "
+                             "(what the reproducible numerics promise on any x86-64-v3 machine)")
     parser.add_argument("--update", action="store_true", help="rewrite the reference and its sidecar from these runs")
     parser.add_argument("--metrics", default="psnr,ssim,psnr_ttr,ssim_ttr,n_gaussians",
                         help="metrics --update stores (default psnr,ssim,psnr_ttr,ssim_ttr,n_gaussians)")
@@ -36,10 +39,13 @@ def run(args: argparse.Namespace) -> int:
         print(f"reference written: {args.reference} (environment: {sidecar})")
         return 0
     reference = read_reference(args.reference)
-    problems = compare(rows, reference, tol)
+    if args.exact and args.tol:
+        print("error: --exact and --tol exclude each other", file=sys.stderr)
+        return 2
+    problems = compare(rows, reference, tol, exact=args.exact)
     if problems:
         print("\n".join(["scene | row | metric | reference | now | tolerance", *problems,
                          *environment_lines(args.reference, rows)]))
         return 1
-    print(f"regress: all {len(reference)} reference values within tolerance")
+    print(f"regress: all {len(reference)} reference values {'equal' if args.exact else 'within tolerance'}")
     return 0

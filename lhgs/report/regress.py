@@ -4,8 +4,10 @@ one per seed, and beside ``X.csv`` the numerics environment it was made under, `
 Every reference seed must have a finished run (a missing or failed run is a failure, never a
 pass), and the mean of the runs' values for each (scene, label, metric) must lie within tolerance
 of the reference mean. A reference of several seeds sets its tolerance from its own spread; one of
-a single seed falls back to DEFAULT_TOL. A failure names both environments: another CPU or
-numerics mode moves numbers as surely as a change of code.
+a single seed falls back to DEFAULT_TOL. With ``exact``, every seed's value must equal the
+reference's as the reference writes it (``VALUE_FORMAT``): the reproducible numerics promise the
+same bits on every x86-64-v3 machine, so a check made in that mode needs no tolerance. A failure
+names both environments: another CPU or numerics mode moves numbers as surely as a change of code.
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ from lhgs.report.tables import tidy
 from lhgs.run.atomic import write_json_atomic, write_text_atomic
 
 REFERENCE_COLUMNS = ("scene", "label", "seed", "metric", "value")
+VALUE_FORMAT = "%.6g"  # how a reference writes its values: 6 significant digits
 SEEDLESS_SEED = 0  # a reference written before the seed column: its runs were seed 0
 # Absolute tolerances of a single-seed reference, which measures no noise: run-to-run noise of the
 # smoke profile is far below these (the cpu backend is deterministic), so they flag changes in
@@ -95,13 +98,14 @@ def reference_of(rows: list[Row], metrics: list[str]) -> str:
     frame = tidy(rows)
     frame = frame[frame["metric"].isin(metrics) & frame["value"].notna()][list(REFERENCE_COLUMNS)]
     buf = io.StringIO()
-    frame.to_csv(buf, index=False, float_format="%.6g")
+    frame.to_csv(buf, index=False, float_format=VALUE_FORMAT)
     return buf.getvalue()
 
 
-def compare(rows: list[Row], reference: pd.DataFrame, tol: dict[str, float]) -> list[str]:
+def compare(rows: list[Row], reference: pd.DataFrame, tol: dict[str, float], exact: bool = False) -> list[str]:
     """A line for every (scene, label, metric) whose runs' mean is outside tolerance of the reference
-    mean, or which lacks a finished run for a reference seed. ``tol``: the --tol overrides."""
+    mean (``exact``: any of whose seeds differs from the reference as written), or which lacks a
+    finished run for a reference seed. ``tol``: the --tol overrides."""
     runs: dict[tuple[str, str], dict[int, Row]] = {}
     for r in rows:
         runs.setdefault((r.scene, r.label), {})[r.seed] = r
@@ -113,6 +117,13 @@ def compare(rows: list[Row], reference: pd.DataFrame, tol: dict[str, float]) -> 
         absent = [text for seed in part["seed"] if (text := _absent(seeds.get(seed), seed))]
         if absent:
             problems.append(f"{head} | now: {', '.join(absent)}")
+            continue
+        if exact:
+            now = [_number(seeds[seed].metrics.get(metric)) for seed in part["seed"]]
+            differ = [f"seed {seed}: {v:.6g} against {r:.6g}" for seed, v, r in zip(part["seed"], now, ref)
+                      if not float(VALUE_FORMAT % v) == r]  # a NaN differs too
+            if differ:
+                problems.append(f"{head} | now differs: {'; '.join(differ)} | tol exact")
             continue
         now = [_number(r.metrics.get(metric)) for r in seeds.values() if not _absent(r, r.seed)]
         limit, rule = tolerance(metric, ref, len(now), tol)

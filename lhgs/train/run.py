@@ -28,7 +28,7 @@ def run(capture_dir: str | Path, cfg: TrainConfig, out: str | Path, overrides: l
     ``extra_ids`` join (and may replace) the ids: a sweep's run id, row label, scene name and study."""
     validate_capture(capture_dir)  # a broken capture fails here, before the run folder exists
     numerics.check(cfg.numerics)  # a process in the other mode fails here too
-    numerics.apply_threads()
+    numerics.apply_runtime()
     capture = Capture.load(capture_dir)
     reset_peak()
     rundir = RunDir.create(out)
