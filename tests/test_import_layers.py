@@ -33,7 +33,8 @@ def imported(path: Path) -> set[str]:
 
 def test_imports_are_read_from_every_form(tmp_path):
     probe = tmp_path / "probe.py"
-    probe.write_text("import lhgs.train.run\nfrom lhgs import train\n\ndef f():\n    from lhgs.train.loop import train\n")
+    probe.write_text("import lhgs.train.run\nfrom lhgs import train\n\n\ndef f():\n"
+                     "    from lhgs.train.loop import train\n")
     assert {"lhgs.train.run", "lhgs.train", "lhgs.train.loop"} <= imported(probe)
 
 
