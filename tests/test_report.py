@@ -5,6 +5,7 @@ against time, and metric regression passing and failing."""
 
 from __future__ import annotations
 
+import re
 import shutil
 import subprocess
 from pathlib import Path
@@ -14,6 +15,7 @@ import pytest
 
 from lhgs.cli import main
 from lhgs.errors import ConfigError
+from lhgs.eval.metric_table import Metric
 from lhgs.report.collect import collect
 from lhgs.report.figures import time_to_reach
 from lhgs.report.regress import compare, parse_tol, read_reference
@@ -43,6 +45,22 @@ def test_report_files_match_the_golden_ones(tmp_path):
     assert "![error against run time](error_vs_time.png)" in summary
     assert "- psnr_ttr: one seed: per-scene columns are not tested" in summary
     assert "- psnr_ttr, mean column: not tested (2 paired scene×seed pairs, fewer than 3)" in summary
+
+
+def test_the_metric_table_drives_markdown_and_latex(tmp_path, monkeypatch):
+    # One entry of lhgs.eval.metric_table changed: both writers follow its digits, and LaTeX its
+    # label and direction (the header's arrow).
+    from lhgs.eval import metric_table
+
+    for metric in ("psnr", "psnr_ttr"):
+        monkeypatch.setitem(metric_table.METRICS, metric, Metric(metric, "Peak", -1, 4, "dB"))
+    out = tmp_path / "report"
+    write_report(collect(make_sweep(tmp_path / "sweep")), out, "demo")
+    golden_md = (GOLDEN / "report_psnr_ttr.md").read_text()
+    md, tex = (out / "psnr_ttr.md").read_text(), (out / "table.tex").read_text()
+    assert md != golden_md and re.search(r"\b\d+\.\d{4}\b", md) and not re.search(r"\b\d+\.\d{2}\b(?!\d)", md)
+    assert "Peak$\\downarrow$" in tex and "PSNR$\\uparrow$" not in tex
+    assert re.search(r"\d+\.\d{4}", tex)
 
 
 def test_latex_compiles_in_a_minimal_document(tmp_path):
@@ -107,3 +125,16 @@ def test_a_reference_without_a_column_is_an_error_naming_it(tmp_path):
     with pytest.raises(ConfigError) as err:
         read_reference(ref)
     assert err.value.key == "metric" and str(ref) in str(err.value)
+
+
+def test_summary_prints_the_reports_own_tables(tmp_path, capsys):
+    sweep = make_sweep(tmp_path / "sweep")
+    write_report(collect(sweep), tmp_path / "report", "demo")
+    assert main(["summary", str(sweep), "--out", str(tmp_path / "summary.md")]) == 0
+    printed = capsys.readouterr().out
+    for metric in ("psnr_ttr", "train_s"):
+        assert (tmp_path / "report" / f"{metric}.md").read_text() in printed
+    assert (tmp_path / "summary.md").read_text() == printed
+    (tmp_path / "empty").mkdir()
+    assert main(["summary", str(tmp_path / "empty")]) == 0
+    assert capsys.readouterr().out == "(no finished runs)\n"

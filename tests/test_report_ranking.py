@@ -11,8 +11,9 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
+from lhgs.eval.metric_table import METRICS
 from lhgs.report.collect import Row, collect
-from lhgs.report.ranking import BETTER, compare, rank_column, rank_table
+from lhgs.report.ranking import compare, rank_column, rank_table
 from lhgs.report.tables import per_scene, tidy
 from lhgs.report.write import write_report
 from tests.report_fixtures import SEEDED, make_seeded_sweep
@@ -55,7 +56,7 @@ def test_best_then_second_needs_both_leads_real():
 
 def test_lower_is_better_for_lpips():
     shown, units = column(a=[0.30, 0.31, 0.32], b=[0.20, 0.21, 0.22])
-    assert BETTER["lpips"] == -1 and rank_column(shown, units, BETTER["lpips"]).marks == {"b": "best"}
+    assert METRICS["lpips"].better == -1 and rank_column(shown, units, METRICS["lpips"].better).marks == {"b": "best"}
 
 
 def test_one_unit_gives_no_marks():

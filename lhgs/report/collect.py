@@ -12,10 +12,10 @@ from pathlib import Path
 from typing import Any
 
 from lhgs.errors import ConfigError
+from lhgs.eval.metric_table import METRICS as METRIC_TABLE
 
-# Metrics every table reads; a results file carries more.
-METRICS = ("psnr", "ssim", "lpips", "psnr_ttr", "ssim_ttr", "lpips_ttr", "depth_abs_rel", "n_gaussians", "train_s",
-           "eval_s", "ttr_s", "peak_mem_mb")
+# Metrics every table reads (``lhgs.eval.metric_table``); a results file carries more.
+METRICS = tuple(METRIC_TABLE)
 
 
 @dataclass

@@ -3,16 +3,18 @@ which columns could not be tested, and what the ± means."""
 
 from __future__ import annotations
 
+from lhgs.eval.metric_table import METRICS
 from lhgs.report.ranking import INTERVAL, MIN_UNITS, RESAMPLES, Lead, Ranking
 from lhgs.report.tables import Table
 
-HEADLINE = ("psnr_ttr", "psnr")  # the tables whose ranking is put in words, in dB to 0.01
+HEADLINE = ("psnr_ttr", "psnr")  # the tables whose ranking is put in words
 
 
 def findings(seeds: list[int], tables: dict[str, Table], ranks: dict[str, dict[str, Ranking]]) -> list[str]:
     """Markdown lines: the ±, the marks, then a bullet per column of each headline table."""
     lines = [spread_line(seeds), "", marks_line(), ""]
-    return lines + [f"- {line}" for m in HEADLINE for line in lead_lines(m, tables[m], ranks[m], "dB", 2)] + [""]
+    return lines + [f"- {line}" for m in HEADLINE
+                    for line in lead_lines(m, tables[m], ranks[m], METRICS[m].unit, METRICS[m].digits)] + [""]
 
 
 def spread_line(seeds: list[int]) -> str:

@@ -23,12 +23,10 @@ import math
 
 import pandas as pd
 
+from lhgs.eval.metric_table import METRICS
 from lhgs.report.ranking import Ranking
 from lhgs.report.tables import Table
 
-NAMES = {"psnr": "PSNR$\\uparrow$", "ssim": "SSIM$\\uparrow$", "lpips": "LPIPS$\\downarrow$",
-         "psnr_ttr": "PSNR$\\uparrow$", "ssim_ttr": "SSIM$\\uparrow$", "lpips_ttr": "LPIPS$\\downarrow$"}
-DIGITS = {"psnr": 2, "psnr_ttr": 2}
 PREAMBLE = ("\\providecommand{\\best}[1]{\\textbf{#1}}\n\\providecommand{\\second}[1]{\\underline{#1}}\n"
             "\\providecommand{\\tied}[1]{#1$^{\\approx}$}\n\\providecommand{\\reused}{$^{*}$}\n"
             "\\providecommand{\\pmstd}[1]{\\,{\\scriptsize$\\pm$#1}}\n")
@@ -44,18 +42,18 @@ def paper_table(tables: dict[str, Table], ranks: dict[str, dict[str, Ranking]], 
     metrics = list(tables)
     first = next(iter(tables.values())).mean
     scenes, rows = list(first.columns), list(first.index)
-    columns = pd.MultiIndex.from_tuples([(s, NAMES.get(m, m)) for s in scenes for m in metrics])
+    columns = pd.MultiIndex.from_tuples([(s, _header(m)) for s in scenes for m in metrics])
     body = pd.DataFrame(index=rows, columns=columns, dtype=object)
     for m in metrics:
         for s in scenes:
             marks = ranks[m][s].marks if s in ranks[m] else {}
-            body[(s, NAMES.get(m, m))] = [_cell(tables[m].mean.loc[r, s], tables[m].std.loc[r, s], m, marks.get(r))
+            body[(s, _header(m))] = [_cell(tables[m].mean.loc[r, s], tables[m].std.loc[r, s], m, marks.get(r))
                                           + ("\\reused" if (r, s) in reused else "") for r in rows]
     if paper is not None and not paper.empty:
         extra = pd.DataFrame("", index=[f"{r} (paper)" for r in paper.index], columns=columns, dtype=object)
         for (s, m) in paper.columns:
-            if (s, NAMES.get(m, m)) in columns:
-                extra[(s, NAMES.get(m, m))] = [_num(v, m) for v in paper[(s, m)]]
+            if (s, _header(m)) in columns:
+                extra[(s, _header(m))] = [_num(v, m) for v in paper[(s, m)]]
         body = pd.concat([body, extra])
     body.index = [_escape(str(i)) for i in body.index]
     body.columns = pd.MultiIndex.from_tuples([(_escape(s), m) for s, m in body.columns])
@@ -76,7 +74,11 @@ def _cell(value, spread, metric: str, mark: str | None) -> str:
 def _num(value, metric: str) -> str:
     if not _finite(value):
         return "--"
-    return f"{value:.{DIGITS.get(metric, 3)}f}"
+    return f"{value:.{METRICS[metric].digits}f}"
+
+
+def _header(metric: str) -> str:
+    return METRICS[metric].latex
 
 
 def _finite(value) -> bool:

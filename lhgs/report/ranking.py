@@ -23,10 +23,9 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from lhgs.eval.metric_table import METRICS
 from lhgs.report.tables import Table
 
-# Direction of each ranked metric: +1 higher is better.
-BETTER = {"psnr": 1, "ssim": 1, "lpips": -1, "psnr_ttr": 1, "ssim_ttr": 1, "lpips_ttr": -1, "depth_abs_rel": -1}
 RESAMPLES = 2000
 SEED = 0  # a fixed generator per comparison: reports are byte-reproducible, in any order
 INTERVAL = (2.5, 97.5)  # percent: the 95 % percentile interval
@@ -68,7 +67,7 @@ class Ranking:
 
 def rank_table(table: Table, metric: str) -> dict[str, Ranking]:
     """Column (scenes, then ``mean``) -> its ranking; empty for a metric without a direction."""
-    better = BETTER.get(metric)
+    better = METRICS[metric].better if metric in METRICS else None  # lhgs.eval.metric_table
     if better is None:
         return {}
     out = {s: rank_column(table.mean[s], table.units[s], better) for s in table.mean.columns if s != "mean"}

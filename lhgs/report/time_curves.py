@@ -11,6 +11,8 @@ from pathlib import Path
 
 import pandas as pd
 
+from lhgs.eval.metric_table import METRICS
+
 CURVE_COLUMNS = ("train_s", "step", "n_gaussians", "psnr", "ssim")
 
 
@@ -41,7 +43,8 @@ def plot_error_vs_time(panels: dict[str, dict[str, pd.DataFrame]], out: str | Pa
             ax.plot(frame["train_s"], frame[metric], marker=".", label=method)
         ax.set_title(scene)
         ax.set_xlabel("training time (s)")
-        ax.set_ylabel(f"test {metric.upper()}" + (" (dB)" if metric == "psnr" else ""))
+        unit = METRICS[metric].unit
+        ax.set_ylabel(f"test {METRICS[metric].label}" + (f" ({unit})" if unit else ""))
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
     for ax in list(axes.flat)[n:]:

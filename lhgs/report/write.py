@@ -24,16 +24,16 @@ from pathlib import Path
 
 import pandas as pd
 
+from lhgs.eval.metric_table import METRICS
 from lhgs.report import figures
 from lhgs.report.collect import Row, one_numerics_mode
 from lhgs.report.findings import findings
 from lhgs.report.latex import paper_table
-from lhgs.report.ranking import rank_table
-from lhgs.report.tables import markdown, per_scene, reused_cells, tidy
+from lhgs.report.ranking import Ranking, rank_table
+from lhgs.report.tables import Table, markdown, per_scene, reused_cells, tidy
 from lhgs.run.atomic import write_text_atomic
 
-TABLE_METRICS = ("psnr", "ssim", "lpips", "psnr_ttr", "ssim_ttr", "lpips_ttr", "depth_abs_rel", "n_gaussians",
-                 "train_s", "peak_mem_mb")
+TABLE_METRICS = tuple(m.id for m in METRICS.values() if m.tabled)
 PAPER_FILE = Path(__file__).resolve().parents[2] / "reports" / "paper" / "paper_tables.toml"
 
 
@@ -44,9 +44,7 @@ def write_report(rows: list[Row], out: str | Path, study: str, paper: str | None
     frame = tidy(rows)
     write_text_atomic(out / "tidy.csv", frame.to_csv(index=False))
     reused = reused_cells(frame)
-    tables = {m: per_scene(frame, m) for m in TABLE_METRICS}
-    ranks = {m: rank_table(table, m) for m, table in tables.items()}
-    texts = {m: markdown(t.mean, _digits(m), reused, t.std, ranks[m]) for m, t in tables.items()}
+    tables, ranks, texts = metric_tables(frame, TABLE_METRICS, reused)
     for metric, table in tables.items():
         write_text_atomic(out / f"{metric}.csv", table.mean.to_csv())
         write_text_atomic(out / f"{metric}_std.csv", table.std.to_csv())
@@ -91,11 +89,13 @@ def write_report(rows: list[Row], out: str | Path, study: str, paper: str | None
     return out / "summary.md"
 
 
-def _digits(metric: str) -> int:
-    """Decimals a metric's table shows: counts whole, seconds to a tenth, PSNR to 0.01 dB, the rest to 0.001."""
-    if metric in ("n_gaussians", "peak_mem_mb"):
-        return 0
-    return 1 if metric.endswith("_s") else 2 if "psnr" in metric else 3
+def metric_tables(frame: pd.DataFrame, metrics: tuple[str, ...], reused: set[tuple[str, str]]
+                  ) -> tuple[dict[str, Table], dict[str, dict[str, Ranking]], dict[str, str]]:
+    """Per metric of the tidy ``frame``: its table, its ranking and its Markdown."""
+    tables = {m: per_scene(frame, m) for m in metrics}
+    ranks = {m: rank_table(table, m) for m, table in tables.items()}
+    texts = {m: markdown(t.mean, METRICS[m].digits, reused, t.std, ranks[m]) for m, t in tables.items()}
+    return tables, ranks, texts
 
 
 def paper_numbers(key: str | None) -> tuple[pd.DataFrame, str] | None:
