@@ -22,7 +22,8 @@ import pytest
 
 from lhgs.context.render import render_views
 from lhgs.data.capture import Capture
-from lhgs.data.views import load_scene, scene_scale
+from lhgs.data.scene_scale import from_cameras
+from lhgs.data.views import load_scene
 from lhgs.init.cache import load_or_run
 from lhgs.init.gaussians import init_gaussians
 from lhgs.model.gaussians import GaussianModel
@@ -81,7 +82,7 @@ def test_renderer_fwd_bwd(benchmark, capture, channels):
     scene = load_scene(capture, 160, needs)
     init, _ = load_or_run(capture, modules.init)
     model = GaussianModel.from_params(init_gaussians(init.points, cfg.gaussians), cfg.optim,
-                                      scene_scale(scene.train.cameras.viewmats))
+                                      from_cameras(scene.train.cameras.viewmats))
     cams = scene.train.cameras
 
     def step():

@@ -277,3 +277,23 @@ def test_statistics_through_the_real_renderer_cover_exactly_the_visible_gaussian
     expected = (meta["means2d"].grad[0] * torch.tensor([W / 2, H / 2])).norm(dim=-1) * visible
     torch.testing.assert_close(stats["grad2d"], expected)
     assert not math.isnan(float(stats["grad2d"].sum()))
+
+
+def test_a_prune_stops_at_the_floor_keeping_the_most_opaque():
+    # Ten transparent Gaussians (all prune candidates) of an initial ten: a floor of 0.3 keeps the
+    # three most opaque and counts the hit; without a floor all ten go.
+    opacities = [0.001 * (i + 1) / 10 for i in range(10)]  # every one below prune_opa = 0.005
+    floored = ADC(prune_floor=0.3)
+    model = make_model([[i, 0.0, 2.0] for i in range(10)], [0.005] * 10, opacities)
+    state = floored.initialize_state(SetupContext(scene_scale=1.0, n_gaussians=10))
+    post(floored, model, state, 600, x_grads([LOW] * 10))
+    assert state["last_refine"]["pruned"] == 7 and sorted(model.means[:, 0].tolist()) == [7.0, 8.0, 9.0]
+    assert floored.summary(state)["prune_floor_hits"] == 1
+    # At the floor, the next prune removes nothing and counts again.
+    post(floored, model, state, 700, x_grads([LOW] * 3))
+    assert len(model) == 3 and floored.summary(state)["prune_floor_hits"] == 2
+    bare = ADC(prune_floor=0.0)
+    model = make_model([[i, 0.0, 2.0] for i in range(10)], [0.005] * 10, opacities)
+    state = bare.initialize_state(SetupContext(scene_scale=1.0, n_gaussians=10))
+    post(bare, model, state, 600, x_grads([LOW] * 10))
+    assert len(model) == 0 and bare.summary(state)["prune_floor_hits"] == 0

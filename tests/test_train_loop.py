@@ -12,7 +12,8 @@ import torch
 from lhgs.context.clock import Clock
 from lhgs.context.render import Needs, render_views
 from lhgs.data.capture import Capture
-from lhgs.data.views import load_scene, scene_scale
+from lhgs.data.scene_scale import from_cameras
+from lhgs.data.views import load_scene
 from lhgs.eval.image_metrics import psnr
 from lhgs.init.cache import load_or_run
 from lhgs.init.gaussians import init_gaussians
@@ -56,7 +57,7 @@ def initial_model(capture: Capture, cfg) -> GaussianModel:
     scene = load_scene(capture, cfg.data.max_width, Needs())
     init, _ = load_or_run(capture, build_modules(cfg).init)
     return GaussianModel.from_params(init_gaussians(init.points, cfg.gaussians), cfg.optim,
-                                     scene_scale(scene.train.cameras.viewmats))
+                                     from_cameras(scene.train.cameras.viewmats))
 
 
 def test_training_raises_test_psnr(capture):
@@ -154,7 +155,7 @@ def test_opacity_reset_fires(three_step_runs):
 def test_all_pruned_is_a_defined_outcome(capture, tmp_path):
     # Every Gaussian starts at opacity 0.1, below a prune threshold of 0.4: the first refine
     # (step 1) removes them all and the loop stops before step 2.
-    overrides = BASE + ["steps=6", "strategy.prune_opa=0.4", "eval.ttr_steps=2"]
+    overrides = BASE + ["steps=6", "strategy.prune_opa=0.4", "strategy.prune_floor=0", "eval.ttr_steps=2"]
     results = run(capture.root, load_train_config("3dgs", "smoke", overrides), tmp_path / "run", overrides, live=False)
     assert results["all_pruned"] is True and results["n_gaussians"] == 0 and results["steps"] == 2
     assert json.loads((tmp_path / "run" / "results.json").read_text())["all_pruned"] is True

@@ -19,3 +19,4 @@ class SetupContext:
     # None where the init does not say.
     planar: Tensor | None = None
     n_train_views: int = 0
+    n_gaussians: int = 0  # the model's count at the start (the strategies' prune floor is a share of it)

@@ -14,7 +14,6 @@ from lhgs.context.render import Needs
 from lhgs.data.capture import Capture
 from lhgs.data.resize import resize
 from lhgs.geometry.convention import normals_gl_to_cv
-from lhgs.render.colour.normals import camera_centres
 
 
 @dataclass
@@ -41,12 +40,6 @@ def load_scene(capture: Capture, max_width: int | None, needs: Needs) -> SceneDa
     train = _views(capture, capture.train_indices, max_width, needs)
     test = _views(capture, capture.test_indices, max_width, Needs())
     return SceneData(train, test, capture.has_gt_poses)
-
-
-def scene_scale(viewmats: Tensor) -> float:
-    """gsplat's scene scale: 1.1 x the largest distance of a camera centre from their centroid (metres)."""
-    centres = camera_centres(viewmats)
-    return float(1.1 * (centres - centres.mean(0)).norm(dim=1).max())
 
 
 def _views(capture: Capture, ids: list[int], max_width: int | None, needs: Needs) -> ViewSet:

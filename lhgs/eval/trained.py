@@ -19,6 +19,7 @@ class Trained:
     tone: nn.Module
     scene: SceneData
     backend: RendererConfig  # what the test views are rendered through, as in training
+    scene_scale_m: float = 0.0  # the scene scale the run trained under (lhgs.data.scene_scale)
     train_s: float = 0.0  # wall-clock seconds of training, evaluation excluded
     init_s: float = 0.0  # seconds the init took, or the cache read on a hit
     init_cache_hit: bool = False

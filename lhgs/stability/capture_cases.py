@@ -142,9 +142,14 @@ def cases(rooms: Rooms) -> list[Case]:
         Case("an infinite learning rate", "config", "rejected on load, naming the key", "-", _infinite_lr),
         Case("a learning rate of 1e30 on the scales", "training", "the NaN guard stops the run naming step and tensor",
              "step stopped at", lambda: _lr_guard(rooms)),
-        run_case("every Gaussian pruned", "strategy", "a defined outcome: all_pruned, black renders scored",
+        run_case("a prune that would take every Gaussian", "strategy",
+                 "the floor keeps a tenth of the initial set, and the run says so (prune_floor_hits)",
                  lambda: rooms.capture("base"), method="3dgs",
-                 extra=["strategy.prune_opa=0.49", "gaussians.opacity=0.02"], judge=_all_pruned),
+                 extra=["strategy.prune_opa=0.49", "gaussians.opacity=0.02"], judge=_floored),
+        run_case("every Gaussian pruned (floor off)", "strategy", "a defined outcome: all_pruned, black renders scored",
+                 lambda: rooms.capture("base"), method="3dgs",
+                 extra=["strategy.prune_opa=0.49", "gaussians.opacity=0.02", "strategy.prune_floor=0"],
+                 judge=_all_pruned),
         run_case("a test view that sees nothing", "eval", "the empty render scored, finite",
                  lambda: _blind_test_view(rooms), method="3dgs", judge=_blind),
     ]
@@ -184,6 +189,13 @@ def _all_pruned(results: dict) -> Observation:
           and math.isfinite(results.get("psnr", math.nan)))
     return Observation(f"all_pruned {results.get('all_pruned')}, {results.get('n_gaussians')} Gaussians, "
                        f"psnr {results.get('psnr'):.2f} (black renders)", results.get("psnr"), ok)
+
+
+def _floored(results: dict) -> Observation:
+    n, hits = results.get("n_gaussians") or 0, results.get("prune_floor_hits") or 0
+    ok = results.get("all_pruned") is False and n > 0 and hits > 0 and math.isfinite(results.get("psnr", math.nan))
+    return Observation(f"{n} Gaussians kept, floor hit {hits} times, psnr {results.get('psnr'):.2f}",
+                       results.get("psnr"), ok)
 
 
 def _blind(results: dict) -> Observation:

@@ -28,6 +28,7 @@ model after pruning is a defined outcome: nothing here fails on N = 0, and the t
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
@@ -77,11 +78,18 @@ class ADC:
     # Most Gaussians growth may reach (the highest mean gradients grow first); None: no cap, as
     # 3DGS. The cpu profile sets one: a 2-core CPU cannot step the millions 3DGS grows to.
     max_gaussians: int | None = None
+    # A prune never leaves fewer Gaussians than this share of the initial count: it removes the
+    # least opaque of its candidates down to the floor, and the run reports each time it did
+    # (``prune_floor_hits``). 3DGS has none (0): a size rule measured against a wrong scene scale
+    # once pruned all but 20 of 75k Gaussians. 0.1 is far below what a healthy run prunes to.
+    prune_floor: float = 0.1
 
     def validate(self) -> None:
         require_positive(self, "refine_every", "reset_every", "prune_opa", "grow_grad2d", "grow_grad2d_synthetic",
                          "grow_scale3d", "prune_scale3d")
-        require_non_negative(self, "refine_start", "grow_min_opacity")
+        require_non_negative(self, "refine_start", "grow_min_opacity", "prune_floor")
+        if self.prune_floor > 1.0:
+            raise ValueError(f"prune_floor = {self.prune_floor}: must be a share in [0, 1]")
         require_positive(self, "max_gaussians")
         if self.refine_stop < self.refine_start:
             raise ValueError(f"refine_stop = {self.refine_stop}: must be >= refine_start = {self.refine_start}")
@@ -92,10 +100,11 @@ class ADC:
     # Hooks ---------------------------------------------------------------------------------
     def initialize_state(self, setup: SetupContext) -> dict[str, Any]:
         return {"scene_scale": setup.scene_scale, "grad2d": None, "count": None, "n_resets": 0, "last_refine": None,
-                "synthetic": setup.synthetic, "planar": setup.planar}
+                "synthetic": setup.synthetic, "planar": setup.planar,
+                "prune_floor_n": math.ceil(self.prune_floor * setup.n_gaussians), "prune_floor_hits": 0}
 
     def summary(self, state: dict[str, Any]) -> dict[str, Any]:
-        return {"n_resets": state["n_resets"]}
+        return {"n_resets": state["n_resets"], "prune_floor_hits": state["prune_floor_hits"]}
 
     def step_pre_backward(self, ctx: StepContext) -> None:
         means2d = _meta(ctx)["means2d"]
@@ -187,11 +196,24 @@ class ADC:
         return {"pruned": self._remove(ctx, self._prune_mask(ctx))}
 
     def _remove(self, ctx: StepContext, mask: Tensor) -> int:
-        """Remove the Gaussians in ``mask`` [N] bool; the number removed."""
+        """Remove the Gaussians in ``mask`` [N] bool, down to the floor at most; the number removed."""
+        mask = self._floored(ctx, mask)
         n = int(mask.sum())
         if n:
             surgery.remove(ctx.model, mask, ctx.state)
         return n
+
+    def _floored(self, ctx: StepContext, mask: Tensor) -> Tensor:
+        """``mask`` [N] bool, or the least opaque of its Gaussians that leave the floor standing."""
+        room = len(ctx.model) - ctx.state["prune_floor_n"]
+        if int(mask.sum()) <= max(room, 0):
+            return mask
+        ctx.state["prune_floor_hits"] += 1
+        kept = torch.zeros_like(mask)
+        if room > 0:
+            opacity = torch.where(mask, ctx.model.opacities, torch.full_like(ctx.model.opacities, torch.inf))
+            kept[torch.topk(opacity, room, largest=False).indices] = True
+        return kept
 
     def _reset(self, ctx: StepContext) -> None:
         surgery.reset_opacity(ctx.model, 2.0 * self.prune_opa)

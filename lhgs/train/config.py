@@ -54,9 +54,13 @@ class TrainConfig:
     # Numerics mode (lhgs.numerics): "reproducible" gives the same bits on every x86-64-v3 CPU at
     # any core count; "native" builds for this CPU and dispatches by it, for speed on one machine.
     numerics: Literal["reproducible", "native"] = "reproducible"
-    # Scene scale (metres) for the position lr and the ADC size thresholds; None: gsplat's rule,
-    # 1.1 x the largest distance of a training camera from their centroid (decisions.md).
+    # Scene scale (metres) for the position lr and the strategies' size thresholds; None: the rule
+    # below decides it (lhgs.data.scene_scale).
     scene_scale: float | None = None
+    # "cameras": gsplat's rule, 1.1 x the largest distance of a training camera from their
+    # centroid (what the paper's gsplat code does; on a lighthouse sweep, the arm's swing);
+    # "points": 1.1 x the 90th percentile radius of the init's points (the room). decisions.md.
+    scene_scale_rule: Literal["cameras", "points"] = "cameras"
     # Steps between two plain log lines (and step-log rows).
     log_every: int = 100
     data: DataConfig = field(default_factory=DataConfig)

@@ -21,8 +21,9 @@ from lhgs.context.clock import Clock
 from lhgs.context.render import Needs, RenderCall
 from lhgs.context.setup import SetupContext
 from lhgs.context.step import Priors, StepContext
+from lhgs.data import scene_scale
 from lhgs.data.capture import Capture
-from lhgs.data.views import ViewSet, load_scene, scene_scale
+from lhgs.data.views import ViewSet, load_scene
 from lhgs.eval.trained import Trained
 from lhgs.init.cache import load_or_run
 from lhgs.init.gaussians import init_gaussians
@@ -52,7 +53,7 @@ def train(capture: Capture, cfg: TrainConfig, on_curve: CurveHook | None = None,
     init_start = time.perf_counter()
     init, hit = load_or_run(capture, modules.init)
     init_s = time.perf_counter() - init_start
-    scale = cfg.scene_scale or scene_scale(train_views.cameras.viewmats)
+    scale = cfg.scene_scale or _rule_scale(cfg.scene_scale_rule, train_views.cameras.viewmats, init.points.means)
     start = init_gaussians(init.points, cfg.gaussians)
     model = modules.model.build(start, cfg.optim, scale)
     if init.viewmats is not None:  # an init that estimates its own poses replaces the device poses,
@@ -61,14 +62,15 @@ def train(capture: Capture, cfg: TrainConfig, on_curve: CurveHook | None = None,
             views.cameras.viewmats = torch.as_tensor(init.viewmats[views.frame_ids],
                                                      dtype=torch.float32).reshape(-1, 4, 4)
     n_train = len(train_views.frame_ids)
-    setup = SetupContext(scene_scale=scale, synthetic=scene.synthetic, planar=start.planar, n_train_views=n_train)
+    setup = SetupContext(scene_scale=scale, synthetic=scene.synthetic, planar=start.planar, n_train_views=n_train,
+                         n_gaussians=len(model))
     pose, tone = modules.pose.build(setup.n_train_views), modules.tone.build(setup.n_train_views)
     aux_optims = [o for o in (modules.pose.optimizer(pose, cfg.steps), modules.tone.optimizer(tone, cfg.steps)) if o]
     strategy = modules.strategy
     state = strategy.initialize_state(setup)
     clock = Clock(cfg.steps)
     watch = Stopwatch()
-    trained = Trained(model, pose, tone, scene, modules.backend, init_s=init_s, init_cache_hit=hit,
+    trained = Trained(model, pose, tone, scene, modules.backend, scene_scale_m=scale, init_s=init_s, init_cache_hit=hit,
                       stage_s=watch.seconds, strategy_state=state)
     cams = train_views.cameras
     order = torch.empty(0, dtype=torch.long)
@@ -132,6 +134,14 @@ def _step_named(step: int, model: Model, viewmats: torch.Tensor | None = None) -
     except RenderInputError:
         check_finite(step, {**({"viewmats": viewmats} if viewmats is not None else {}), **model.guarded()})
         raise
+
+
+def _rule_scale(rule: str, viewmats: torch.Tensor, means) -> float:
+    """The scene scale of ``rule`` (lhgs.data.scene_scale): from the training cameras or the init's points."""
+    scale = scene_scale.from_points(means) if rule == "points" else scene_scale.from_cameras(viewmats)
+    if not scale > 0:  # one camera, or every point at one place: no size to read
+        raise ValueError(f"scene_scale_rule = {rule!r} gives {scale} m on this capture: set scene_scale")
+    return scale
 
 
 def _priors(views: ViewSet, ids: torch.Tensor) -> Priors:

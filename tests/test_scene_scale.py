@@ -1,0 +1,48 @@
+"""The scene scale's two rules on a lighthouse sweep (the built-in generator's playroom, 4 x 2.6
+x 3.6 m): the camera rule measures the arm's swing, the points rule the room."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from lhgs.data import scene_scale
+from lhgs.data.capture import Capture
+from lhgs.synth import SCENES, generate
+
+
+@pytest.fixture(scope="module")
+def sweep(tmp_path_factory):
+    root = tmp_path_factory.mktemp("scale")
+    return Capture.load(generate("playroom", root))
+
+
+def surface_points(capture: Capture, every: int = 4) -> np.ndarray:
+    """[N, 3] world points of the room's surfaces seen by every ``every``-th frame (true depth and
+    poses): what an init recovers, without an init's errors."""
+    out = []
+    for i in range(0, len(capture.frames), every):
+        depth, intr = capture.gt_depth(i), capture.frames[i].intrinsics
+        v, u = np.nonzero(depth > 0)
+        z = depth[v, u]
+        cam = np.stack([(u + 0.5 - intr.cx) / intr.fx * z, (v + 0.5 - intr.cy) / intr.fy * z, z, np.ones_like(z)])
+        out.append((np.linalg.inv(capture.viewmats([i], gt=True)[0]) @ cam)[:3].T)
+    return np.concatenate(out)
+
+
+def test_the_points_rule_measures_the_room_and_the_camera_rule_the_swing(sweep):
+    half_diagonal = float(np.linalg.norm(SCENES["playroom"]().room_size_m)) / 2  # 3.0 m
+    by_points = scene_scale.from_points(surface_points(sweep))
+    by_cameras = scene_scale.from_cameras(torch.as_tensor(sweep.viewmats(sweep.train_indices), dtype=torch.float32))
+    assert half_diagonal / 2 <= by_points <= 2 * half_diagonal
+    assert by_cameras < half_diagonal / 5 and by_cameras < by_points / 5
+
+
+def test_the_points_rule_ignores_a_few_strays():
+    g = np.random.default_rng(0)
+    room = g.uniform(-2, 2, (10_000, 3))
+    strays = np.full((50, 3), 1e4)  # half a percent of the points, 10 km off
+    with_strays = scene_scale.from_points(np.concatenate([room, strays]))
+    assert with_strays == pytest.approx(scene_scale.from_points(room), rel=0.02)
+    assert scene_scale.from_points(np.zeros((0, 3))) == 0.0
