@@ -1,13 +1,19 @@
 """LPIPS loads torchvision-layout trunk and lpips-layout head files and computes the
 distance exactly as an independent functional re-statement of Zhang et al.'s v0.1;
-unconfigured or missing weights give Unavailable, wrong files a WeightsError."""
+unconfigured, it finds them where torchvision's cache and the lpips package keep them (fake
+ones here: a cache folder and a package folder); unconfigured and unfound or missing weights
+give Unavailable, wrong files a WeightsError."""
 
 from __future__ import annotations
+
+import hashlib
+import importlib.util
 
 import pytest
 import torch
 import torch.nn.functional as F
 
+from lhgs.eval import lpips as lpips_module
 from lhgs.eval.lpips import LPIPS, LPIPSConfig, Unavailable, WeightsError, load_lpips
 
 # torchvision AlexNet features: (key index, out, in, kernel) of its five convolutions.
@@ -85,7 +91,8 @@ def test_load_lpips_reads_configured_files(tmp_path):
     torch.testing.assert_close(model(x, 1 - x), _reference(trunk, heads, x, 1 - x), rtol=1e-5, atol=1e-7)
 
 
-def test_unconfigured_or_missing_is_unavailable(tmp_path):
+def test_unconfigured_or_missing_is_unavailable(tmp_path, monkeypatch):
+    monkeypatch.setenv("TORCH_HOME", str(tmp_path / "empty_cache"))  # no torchvision checkpoint to find
     result = load_lpips(LPIPSConfig())
     assert isinstance(result, Unavailable) and "not configured" in result.reason
     missing = str(tmp_path / "nowhere.pth")
@@ -111,3 +118,46 @@ def test_wrong_keys_or_shapes_name_the_file_and_key(tmp_path):
     (tmp_path / "junk.pth").write_text("not a state dict")
     with pytest.raises(WeightsError, match=r"junk\.pth: <file>: cannot be read"):
         LPIPS.from_files(str(tmp_path / "junk.pth"), heads_path)
+
+
+def _standard_places(tmp_path, monkeypatch, trunk: dict, heads: dict, named_by_hash: bool = True):
+    """A torch cache with the trunk under torchvision's naming rule, and an lpips package folder
+    holding the heads, on the import path."""
+    checkpoints = tmp_path / "torch_home" / "hub" / "checkpoints"
+    checkpoints.mkdir(parents=True)
+    staged = tmp_path / "trunk.pth"
+    torch.save(trunk, staged)
+    digest = hashlib.sha256(staged.read_bytes()).hexdigest()[:8] if named_by_hash else "00000000"
+    monkeypatch.setattr(lpips_module, "TRUNK_FILE", f"alexnet-owt-{digest}.pth")
+    staged.rename(checkpoints / lpips_module.TRUNK_FILE)
+    monkeypatch.setenv("TORCH_HOME", str(tmp_path / "torch_home"))
+    package = tmp_path / "site" / "lpips"
+    (package / "weights" / "v0.1").mkdir(parents=True)
+    (package / "__init__.py").write_text("raise ImportError('finding the heads must not import the package')\n")
+    torch.save(heads, package / "weights" / "v0.1" / "alex.pth")
+    monkeypatch.syspath_prepend(str(tmp_path / "site"))
+    return checkpoints / lpips_module.TRUNK_FILE, package / "weights" / "v0.1" / "alex.pth"
+
+
+def test_unconfigured_lpips_finds_the_standard_files_and_names_them(tmp_path, monkeypatch):
+    trunk, heads = _random_weights(3)
+    trunk_path, heads_path = _standard_places(tmp_path, monkeypatch, trunk, heads)
+    model = load_lpips(LPIPSConfig())
+    assert isinstance(model, LPIPS)
+    assert model.files == {"trunk_weights": str(trunk_path), "head_weights": str(heads_path)}
+    x = torch.rand(1, 3, 64, 64)
+    torch.testing.assert_close(model(x, 1 - x), _reference(trunk, heads, x, 1 - x), rtol=1e-5, atol=1e-7)
+
+
+def test_a_cached_trunk_that_fails_its_hash_or_lacks_heads_is_not_used(tmp_path, monkeypatch):
+    trunk, heads = _random_weights(4)
+    trunk_path, _ = _standard_places(tmp_path, monkeypatch, trunk, heads, named_by_hash=False)
+    result = load_lpips(LPIPSConfig())
+    assert isinstance(result, Unavailable) and "hash" in result.reason and str(trunk_path) in result.reason
+    # Named by its hash, but no lpips package anywhere: the heads are missing, and it says so.
+    hashed = trunk_path.with_name(f"alexnet-owt-{hashlib.sha256(trunk_path.read_bytes()).hexdigest()[:8]}.pth")
+    trunk_path.rename(hashed)
+    monkeypatch.setattr(lpips_module, "TRUNK_FILE", hashed.name)
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None)
+    result = load_lpips(LPIPSConfig())
+    assert isinstance(result, Unavailable) and "lpips package" in result.reason

@@ -4,8 +4,12 @@ The trunk is AlexNet's ``features`` stack in torchvision's layer layout, so a to
 state dict (keys ``features.0.weight`` ...) loads as is; the five linear heads are the
 lpips package's v0.1 ``alex.pth`` (keys ``lin0.model.1.weight`` ... ``lin4.model.1.weight``,
 1x1 convolutions without bias from 64, 192, 384, 256, 256 channels to 1). Nothing is
-downloaded and torchvision is not needed: ``load_lpips`` returns ``Unavailable`` when the
-files are not configured or not there, so scoring can go on without LPIPS.
+downloaded and torchvision is not needed. Where the paths are not configured, ``load_lpips``
+looks where the standard tools keep the files (``find_weights``): torchvision's hub cache for
+the AlexNet checkpoint, under its published name, its content checked against the hash in that
+name, and the lpips package's bundled v0.1 heads, if that package is installed. It returns
+``Unavailable`` with the reason when the files are not found, so scoring goes on without LPIPS
+and never shows a number it did not compute; the model records the files it read (``files``).
 
 Distance, as the lpips package computes it: inputs in [0, 1] are mapped to [-1, 1] and
 standardised by the scaling layer; the activations after each of the five ReLUs are
@@ -15,6 +19,9 @@ is averaged over pixels, and the five layers are summed.
 
 from __future__ import annotations
 
+import hashlib
+import importlib.util
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -38,6 +45,11 @@ CONVS = {
     10: (256, 256, 3, 1, 1),
 }
 HEAD_KEYS = tuple(f"lin{i}.model.1.weight" for i in range(len(CONVS)))
+# torchvision's AlexNet checkpoint as its hub cache names it; the 8 hex digits are the start of
+# the file's SHA-256 (torchvision's own check_hash rule).
+TRUNK_FILE = "alexnet-owt-7be5be79.pth"
+# The lpips package's bundled heads, relative to its package folder.
+HEADS_IN_PACKAGE = Path("weights") / "v0.1" / "alex.pth"
 
 
 class WeightsError(LhgsError):
@@ -100,6 +112,7 @@ class LPIPS(torch.nn.Module):
 
     def __init__(self):
         super().__init__()
+        self.files: dict[str, str] = {}  # the weight files read, by setting name
         self.trunk = AlexTrunk()
         self.heads = torch.nn.ModuleList(
             torch.nn.Conv2d(c_out, 1, 1, bias=False) for (_, c_out, _, _, _) in CONVS.values()
@@ -139,17 +152,49 @@ class LPIPS(torch.nn.Module):
 
 
 def load_lpips(config: LPIPSConfig) -> LPIPS | Unavailable:
-    """LPIPS from ``config``'s files, or Unavailable saying which setting or file is missing."""
+    """LPIPS from ``config``'s files (or, unconfigured, the standard tools' files), or Unavailable
+    saying which setting or file is missing."""
     paths = {"trunk_weights": config.trunk_weights, "head_weights": config.head_weights}
     if all(p is None for p in paths.values()):
-        return Unavailable("LPIPS is not configured (trunk_weights and head_weights are unset)")
+        found = find_weights()
+        if isinstance(found, Unavailable):
+            return found
+        paths = dict(zip(paths, found))
     for field, path in paths.items():
         if path is None:
             return Unavailable(f"LPIPS {field} is unset")
     for field, path in paths.items():
         if not Path(path).is_file():
             return Unavailable(f"LPIPS {field} file not found: {path}")
-    return LPIPS.from_files(config.trunk_weights, config.head_weights)
+    model = LPIPS.from_files(paths["trunk_weights"], paths["head_weights"])
+    model.files = {k: str(v) for k, v in paths.items()}
+    return model
+
+
+def find_weights() -> tuple[Path, Path] | Unavailable:
+    """(trunk, heads) where torchvision and the lpips package keep them, or why not."""
+    hub = _torch_home() / "hub" / "checkpoints" / TRUNK_FILE
+    if not hub.is_file():
+        return Unavailable(f"LPIPS is not configured (trunk_weights and head_weights are unset) and "
+                           f"torchvision's AlexNet is not in its cache ({hub})")
+    expected = TRUNK_FILE.rsplit("-", 1)[1].split(".")[0]
+    if not hashlib.sha256(hub.read_bytes()).hexdigest().startswith(expected):
+        return Unavailable(f"LPIPS: {hub} does not match the hash in its name ({expected}): not used")
+    spec = importlib.util.find_spec("lpips")  # finds the package without importing it (nor torchvision)
+    if spec is None or not spec.submodule_search_locations:
+        return Unavailable(f"LPIPS: the AlexNet trunk is at {hub}, but the lpips package (its v0.1 heads) "
+                           "is not installed; set eval.lpips.head_weights")
+    heads = Path(next(iter(spec.submodule_search_locations))) / HEADS_IN_PACKAGE
+    if not heads.is_file():
+        return Unavailable(f"LPIPS: the lpips package has no {HEADS_IN_PACKAGE} ({heads})")
+    return hub, heads
+
+
+def _torch_home() -> Path:
+    """torch's cache folder, as torch.hub resolves it: $TORCH_HOME, else $XDG_CACHE_HOME/torch."""
+    if "TORCH_HOME" in os.environ:
+        return Path(os.environ["TORCH_HOME"])
+    return Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "torch"
 
 
 def _unit(features: torch.Tensor) -> torch.Tensor:

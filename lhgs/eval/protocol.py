@@ -73,6 +73,8 @@ def evaluate(capture: Capture, eval_cfg: EvalConfig, total_steps: int, trained: 
         out.update(_stage_results(capture, scene.test.frame_ids, stage, scores))
     if "lpips_unavailable" in scores:
         out["lpips_unavailable"] = scores["lpips_unavailable"]
+    else:
+        out["lpips_files"] = lpips_model.files  # which weights gave the number
     out.update(_prefixed("pose_train_", score_poses(capture, scene.train.frame_ids, train_views["viewmats"])))
     out.update(_prefixed("tone_train_",
                          score_tone(capture, scene.train.frame_ids, train_views["gain"], train_views["bias"])))
@@ -83,6 +85,7 @@ def evaluate(capture: Capture, eval_cfg: EvalConfig, total_steps: int, trained: 
         "ttr_final_loss": ttr_loss[-1] if ttr_loss else None,
         "peak_mem_mb": peak_mb(),
         "all_pruned": len(model) == 0,
+        "scene_scale_m": trained.scene_scale_m,
         "stage_s": dict(trained.stage_s),
         **trained.summary,
     })
