@@ -23,5 +23,9 @@ class FixedPoses(nn.Module):
     def rows(self) -> dict[str, Tensor]:
         return {}
 
+    def set_rows(self, rows: dict[str, Tensor]) -> None:
+        if rows:  # rows of a learned correction: they have nothing to set here
+            raise ValueError(f"{type(self).__name__} has no per-frame rows (got {sorted(rows)})")
+
     def forward(self, viewmats: Tensor, frame_ids: Tensor) -> Tensor:
         return viewmats

@@ -24,6 +24,10 @@ class IdentityTone(nn.Module):
     def rows(self) -> dict[str, Tensor]:
         return {}
 
+    def set_rows(self, rows: dict[str, Tensor]) -> None:
+        if rows:  # rows of a learned correction: they have nothing to set here
+            raise ValueError(f"{type(self).__name__} has no per-frame rows (got {sorted(rows)})")
+
     def gain_bias(self, frame_ids: Tensor) -> tuple[Tensor, Tensor]:
         """Unit gains and zero biases [C, 3]."""
         return torch.ones(len(frame_ids), 3), torch.zeros(len(frame_ids), 3)
