@@ -9,6 +9,7 @@ import torch
 
 from lhgs.data import scene_scale
 from lhgs.data.capture import Capture
+from lhgs.geometry.convention import backproject_zdepth
 from lhgs.synth import SCENES, generate
 
 
@@ -23,11 +24,10 @@ def surface_points(capture: Capture, every: int = 4) -> np.ndarray:
     poses): what an init recovers, without an init's errors."""
     out = []
     for i in range(0, len(capture.frames), every):
-        depth, intr = capture.gt_depth(i), capture.frames[i].intrinsics
-        v, u = np.nonzero(depth > 0)
-        z = depth[v, u]
-        cam = np.stack([(u + 0.5 - intr.cx) / intr.fx * z, (v + 0.5 - intr.cy) / intr.fy * z, z, np.ones_like(z)])
-        out.append((np.linalg.inv(capture.viewmats([i], gt=True)[0]) @ cam)[:3].T)
+        depth = capture.gt_depth(i)
+        cam = backproject_zdepth(depth, capture.frames[i].intrinsics.K())[depth > 0]  # [M, 3]
+        c2w = np.linalg.inv(capture.viewmats([i], gt=True)[0])
+        out.append(cam @ c2w[:3, :3].T + c2w[:3, 3])
     return np.concatenate(out)
 
 

@@ -18,8 +18,16 @@ from torch import Tensor
 
 from lhgs.render.colour.normals import camera_centres
 
-RULES = ("cameras", "points")
 POINTS_PERCENTILE = 90.0
+
+
+def of_rule(rule: str, viewmats: Tensor, means: np.ndarray) -> float:
+    """The scale of ``rule`` ("cameras" or "points"): from the training cameras' world-to-camera
+    ``viewmats`` [F, 4, 4] or the init's points ``means`` [N, 3]."""
+    scale = from_points(means) if rule == "points" else from_cameras(viewmats)
+    if not scale > 0:  # one camera, or every point at one place: no size to read
+        raise ValueError(f"scene_scale_rule = {rule!r} gives {scale} m on this capture: set scene_scale")
+    return scale
 
 
 def from_cameras(viewmats: Tensor) -> float:

@@ -133,6 +133,7 @@ class LPIPS(torch.nn.Module):
         heads = _read(heads_path)
         for key, head in zip(HEAD_KEYS, model.heads):
             head.weight.copy_(_tensor(heads, heads_path, key, head.weight.shape))
+        model.files = {"trunk_weights": str(trunk_path), "head_weights": str(heads_path)}
         return model
 
     def forward(self, pred: torch.Tensor, gt: torch.Tensor) -> torch.Tensor:
@@ -166,9 +167,7 @@ def load_lpips(config: LPIPSConfig) -> LPIPS | Unavailable:
     for field, path in paths.items():
         if not Path(path).is_file():
             return Unavailable(f"LPIPS {field} file not found: {path}")
-    model = LPIPS.from_files(paths["trunk_weights"], paths["head_weights"])
-    model.files = {k: str(v) for k, v in paths.items()}
-    return model
+    return LPIPS.from_files(paths["trunk_weights"], paths["head_weights"])
 
 
 def find_weights() -> tuple[Path, Path] | Unavailable:

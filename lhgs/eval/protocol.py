@@ -22,7 +22,7 @@ from lhgs.eval.config import EvalConfig
 from lhgs.eval.lpips import load_lpips
 from lhgs.eval.predictions import write_predictions
 from lhgs.eval.refine import refine_test_views
-from lhgs.eval.score import score_poses, score_tone, score_views
+from lhgs.eval.score import IMAGE_METRICS, score_poses, score_tone, score_views
 from lhgs.eval.test_views import starting_corrections
 from lhgs.eval.trained import Trained
 from lhgs.model.ply import write_gaussian_ply
@@ -43,7 +43,6 @@ class Stage:
 
 
 STAGES = (Stage("", "predictions", refine=False), Stage("ttr", "predictions_ttr", refine=True))
-IMAGE_METRICS = ("psnr", "ssim", "lpips", "depth_abs_rel")
 
 
 def evaluate(capture: Capture, eval_cfg: EvalConfig, total_steps: int, trained: Trained, rundir: RunDir,

@@ -26,6 +26,9 @@ from lhgs.eval.pose_metrics import pose_errors
 from lhgs.eval.predictions import read_views
 from lhgs.eval.tone_metrics import tone_errors
 
+# The per-view metrics of a predictions folder, each averaged over its views.
+IMAGE_METRICS = ("psnr", "ssim", "lpips", "depth_abs_rel")
+
 
 def score_views(capture: Capture, folder: Path, lpips_model: Any) -> dict[str, Any]:
     """Per-view lists and their means under plain names (``psnr``, ``ssim``, ``lpips``, ...)."""
@@ -47,7 +50,7 @@ def score_views(capture: Capture, folder: Path, lpips_model: Any) -> dict[str, A
             per_view["depth_abs_rel"].append(abs_rel(np.load(folder / view["depth"]),
                                                      resize(gt_depth, size, cv2.INTER_NEAREST)))
     out: dict[str, Any] = {"per_view": per_view}
-    for name in ("psnr", "ssim", "lpips", "depth_abs_rel"):
+    for name in IMAGE_METRICS:
         values = [v for v in per_view[name] if v is not None]
         out[name] = float(np.mean(values)) if values else None
     if isinstance(lpips_model, Unavailable):

@@ -13,7 +13,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from lhgs.geometry.convention import normals_gl_to_cv
+from lhgs.geometry.convention import backproject_zdepth, normals_gl_to_cv
 
 # The fit's window (pixels, odd): 7 gives a stable plane at 160x120 while staying inside a wall.
 WINDOW = 7
@@ -32,8 +32,7 @@ def normals_from_depth(depth: np.ndarray, K: np.ndarray, window: int = WINDOW,
     valid = np.isfinite(depth) & (depth > 0)
     z = np.where(valid, depth, 0.0)
     h, w = z.shape
-    u, v = np.meshgrid(np.arange(w) + 0.5, np.arange(h) + 0.5)
-    points = np.stack([(u - K[0, 2]) / K[0, 0] * z, (v - K[1, 2]) / K[1, 1] * z, z], axis=-1)  # [H, W, 3] OpenCV
+    points = backproject_zdepth(z, K)  # [H, W, 3] OpenCV
 
     def box(a: np.ndarray) -> np.ndarray:
         return cv2.boxFilter(a, -1, (window, window), normalize=False, borderType=cv2.BORDER_CONSTANT)

@@ -205,15 +205,10 @@ class ADC:
 
     def _floored(self, ctx: StepContext, mask: Tensor) -> Tensor:
         """``mask`` [N] bool, or the least opaque of its Gaussians that leave the floor standing."""
-        room = len(ctx.model) - ctx.state["prune_floor_n"]
-        if int(mask.sum()) <= max(room, 0):
-            return mask
-        ctx.state["prune_floor_hits"] += 1
-        kept = torch.zeros_like(mask)
-        if room > 0:
-            opacity = torch.where(mask, ctx.model.opacities, torch.full_like(ctx.model.opacities, torch.inf))
-            kept[torch.topk(opacity, room, largest=False).indices] = True
-        return kept
+        room = max(len(ctx.model) - ctx.state["prune_floor_n"], 0)
+        if int(mask.sum()) > room:
+            ctx.state["prune_floor_hits"] += 1
+        return _within_budget(-ctx.model.opacities, mask, room)
 
     def _reset(self, ctx: StepContext) -> None:
         surgery.reset_opacity(ctx.model, 2.0 * self.prune_opa)

@@ -53,7 +53,8 @@ def train(capture: Capture, cfg: TrainConfig, on_curve: CurveHook | None = None,
     init_start = time.perf_counter()
     init, hit = load_or_run(capture, modules.init)
     init_s = time.perf_counter() - init_start
-    scale = cfg.scene_scale or _rule_scale(cfg.scene_scale_rule, train_views.cameras.viewmats, init.points.means)
+    scale = cfg.scene_scale or scene_scale.of_rule(cfg.scene_scale_rule, train_views.cameras.viewmats,
+                                                   init.points.means)
     start = init_gaussians(init.points, cfg.gaussians)
     model = modules.model.build(start, cfg.optim, scale)
     if init.viewmats is not None:  # an init that estimates its own poses replaces the device poses,
@@ -134,14 +135,6 @@ def _step_named(step: int, model: Model, viewmats: torch.Tensor | None = None) -
     except RenderInputError:
         check_finite(step, {**({"viewmats": viewmats} if viewmats is not None else {}), **model.guarded()})
         raise
-
-
-def _rule_scale(rule: str, viewmats: torch.Tensor, means) -> float:
-    """The scene scale of ``rule`` (lhgs.data.scene_scale): from the training cameras or the init's points."""
-    scale = scene_scale.from_points(means) if rule == "points" else scene_scale.from_cameras(viewmats)
-    if not scale > 0:  # one camera, or every point at one place: no size to read
-        raise ValueError(f"scene_scale_rule = {rule!r} gives {scale} m on this capture: set scene_scale")
-    return scale
 
 
 def _priors(views: ViewSet, ids: torch.Tensor) -> Priors:
