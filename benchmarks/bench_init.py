@@ -8,7 +8,8 @@ init, with accuracy and completeness in ``extra_info``.
 ``--ideal`` uses ``SynthConfig.ideal()`` (exact priors, no drift) in scenes of their own;
 ``--priors LEVEL`` a prior-quality level (``lhgs.synth.phone.prior_levels``; default ``typical``) and
 ``--prior-depth-space inverse`` inverse-depth priors, each in scenes of their own; ``--seed N``
-the generator's seed N (other sweep jitter, drift and prior errors; 0 is the default).
+the generator's seed N (other sweep jitter, drift and prior errors; 0 is the default);
+``--prior-units F`` every prior's scale and shift times F (a relative prior's units).
 
 Every registered init entry is benchmarked, so entries added later join without edits.
 Scenes are generated once into ``$LHGS_BENCH_SCENES`` (default: a temporary folder).
@@ -44,17 +45,25 @@ class Setting:
     priors: str = DEFAULT_LEVEL  # prior-quality level (ignored with ideal)
     space: str = "depth"  # prior_depth_space
     seed: int = 0
+    # Every prior's scale and shift times this: a relative prior's units are arbitrary (the
+    # generator's per-frame scales have a median of 1), and the scaffold must not lean on them.
+    units: float = 1.0
 
     def folder(self) -> Path:
         root = os.environ.get("LHGS_BENCH_SCENES")
         base = Path(root) if root else Path(tempfile.gettempdir()) / "lhgs_bench_scenes"
         name = "ideal" if self.ideal else self.priors
-        return base / f"{name}-{self.space}-seed{self.seed}"
+        units = "" if self.units == 1.0 else f"-units{self.units:g}"
+        return base / f"{name}-{self.space}-seed{self.seed}{units}"
 
     def config(self) -> SynthConfig:
         cfg = SynthConfig.ideal() if self.ideal else with_prior_level(SynthConfig(), self.priors)
-        return dataclasses.replace(cfg, seed=self.seed,
-                                   depth_prior=dataclasses.replace(cfg.depth_prior, space=self.space))
+        prior = cfg.depth_prior
+        scaled = lambda r: tuple(self.units * v for v in r)  # noqa: E731
+        prior = dataclasses.replace(prior, space=self.space, scale_range=scaled(prior.scale_range),
+                                    shift_range=scaled(prior.shift_range),
+                                    inverse_shift_range=scaled(prior.inverse_shift_range))
+        return dataclasses.replace(cfg, seed=self.seed, depth_prior=prior)
 
 
 def load_scene(name: str, setting: Setting = Setting()) -> Capture:
@@ -72,8 +81,9 @@ def evaluate(init: str, scene: str, setting: Setting = Setting()) -> dict:
     elapsed = time.perf_counter() - start
     quality = init_quality(capture, result, time_s=elapsed).to_dict()
     priors = "ideal" if setting.ideal else setting.priors
-    return {"init": init, "scene": scene, "priors": priors, "space": setting.space, **quality,
-            "metric_scale": result.stats.get("metric_scale")}
+    return {"init": init, "scene": scene, "priors": priors, "space": setting.space, "units": setting.units,
+            **quality, "metric_scale": result.stats.get("metric_scale"),
+            "metric_scale_interval": result.stats.get("metric_scale_interval")}
 
 
 @pytest.mark.parametrize("scene", SCENE_NAMES)
@@ -88,8 +98,13 @@ def test_init(benchmark, init: str, scene: str) -> None:
 def markdown_table(rows: list[dict]) -> str:
     cols = ["init", "scene", "priors", "space", "points", "time_s", "accuracy_median_m", "completeness_5cm",
             "accuracy_gauge_median_m", "accuracy_gauge_p90_m", "completeness_gauge_2cm", "completeness_gauge_5cm",
-            "gauge_scale", "metric_scale"]
-    fmt = lambda v: "-" if v is None else f"{v:.4g}" if isinstance(v, float) else str(v)  # noqa: E731
+            "gauge_scale", "metric_scale", "metric_scale_interval"]
+
+    def fmt(v) -> str:
+        if isinstance(v, (tuple, list)):
+            return "-".join(fmt(x) for x in v)
+        return "-" if v is None else f"{v:.4g}" if isinstance(v, float) else str(v)
+
     lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
     lines += ["| " + " | ".join(fmt(r.get(c)) for c in cols) + " |" for r in rows]
     return "\n".join(lines)
@@ -102,8 +117,10 @@ if __name__ == "__main__":
     parser.add_argument("--priors", default=DEFAULT_LEVEL, choices=tuple(PRIOR_LEVELS), help="prior-quality level")
     parser.add_argument("--prior-depth-space", default="depth", choices=("depth", "inverse"))
     parser.add_argument("--seed", type=int, default=0, help="the generator's seed (default 0)")
+    parser.add_argument("--prior-units", type=float, default=1.0,
+                        help="every prior's scale and shift times this (a relative prior's arbitrary units)")
     args = parser.parse_args()
-    setting = Setting(args.ideal, args.priors, args.prior_depth_space, args.seed)
+    setting = Setting(args.ideal, args.priors, args.prior_depth_space, args.seed, args.prior_units)
     unknown = sorted(set(args.inits) - set(INIT_NAMES))
     if unknown:
         parser.error(f"unknown init {', '.join(unknown)}: choose from {', '.join(INIT_NAMES)}")

@@ -101,10 +101,12 @@ def write_room(
     all_train: bool = True,
     device_offsets_m: np.ndarray | None = None,
     prior_depth_space: str = "depth",
+    metric_priors: bool | None = None,
 ) -> Capture:
     """Write a lighthouse capture of the analytic room; ``prior_depth(i, gt_depth)`` perturbs priors
     (written as ``prior_depth_space``) and ``device_offsets_m`` [n_frames, 3] (world, metres) moves
-    the device camera centres off the true ones (drift)."""
+    the device camera centres off the true ones (drift); ``metric_priors`` declares the priors
+    metric (``prior_depth_metric``), as LiDAR's are (None: when they are the exact depth)."""
     intr = Intrinsics(width, height, 0.5 * width, 0.5 * width, width / 2, height / 2)
     K = intr.K()
     yaws = np.linspace(0.0, 2 * np.pi, n_frames, endpoint=False) if yaws_rad is None else np.asarray(yaws_rad)
@@ -127,13 +129,26 @@ def write_room(
         if device_offsets_m is not None:
             device[:3, 3] += device_offsets_m[i]
         frames.append(FrameRecord(_colors(traced), device, "train" if all_train else None, c2w, maps))
-    write_capture(root, intr, frames, {"scene": scene}, prior_depth_space)
+    metric = prior_depth is None and prior_depth_space == "depth" if metric_priors is None else metric_priors
+    write_capture(root, intr, frames, {"scene": scene}, prior_depth_space, prior_depth_metric=metric)
     return Capture.load(root)
 
 
 def box_distance(points: np.ndarray) -> np.ndarray:
     """[N] distance (metres) of points [N, 3] to the nearest wall of the box room."""
     return np.min(np.abs(np.stack([points @ n - d for n, d in BOX_PLANES], -1)), axis=-1)
+
+
+def box_scale(points: np.ndarray) -> float:
+    """The median over points [N, 3] of their distance from the room's centre (the cameras'
+    circle) over the wall's along the same direction: 1 for a metric scaffold; a scaffold scaled
+    by s about the cameras gives s to within (s - 1) times the circle's radius over the wall distance."""
+    radius = np.linalg.norm(points, axis=1)
+    direction = points / radius[:, None]
+    with np.errstate(divide="ignore"):
+        hits = np.stack([d / (direction @ n) for n, d in BOX_PLANES], -1)  # n . (t u) = d
+    wall = np.min(np.where(hits > 0, hits, np.inf), axis=-1)
+    return float(np.median(radius / wall))
 
 
 def box_plane_ids(points: np.ndarray) -> np.ndarray:

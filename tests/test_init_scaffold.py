@@ -19,6 +19,8 @@ from tests.analytic_room import BOX_PLANES, EXACT_PRIOR_SHIFTS, box_distance, bo
 
 @pytest.fixture(scope="module")
 def exact(tmp_path_factory):
+    # Exact metric priors, declared so (as a LiDAR capture's): the parallax cannot improve on
+    # them and they keep their scale; undeclared, the search's minimum sits 0.05 % off (1 mm).
     capture = write_room(tmp_path_factory.mktemp("box"))
     return capture, PlaneScaffold().run(capture)
 
@@ -59,8 +61,8 @@ def test_only_new_pixels_add_points(exact):
 def test_per_frame_affine_priors_are_recovered(tmp_path):
     # The generator's default per-frame prior ranges: scale log-uniform in [0.5, 2], shift in [-0.5, 0.5].
     rng = np.random.default_rng(1)
-    # Frame 0's prior sets the scaffold's scale and is metric here, so that the metric camera
-    # baseline agrees with it; every other frame's affine must then be undone exactly.
+    # Frame 0's prior is metric here (the other frames' scales are relative to it); the metric
+    # search places the one global factor, and every frame's affine must be undone exactly.
     scales = np.r_[1.0, np.exp(rng.uniform(np.log(0.5), np.log(2.0), 23))]
     shifts = np.r_[0.0, rng.uniform(-0.5, 0.5, 23)]
     capture = write_room(tmp_path, prior_depth=lambda i, z: scales[i] * z + shifts[i])
@@ -69,14 +71,20 @@ def test_per_frame_affine_priors_are_recovered(tmp_path):
     beta = -shifts / scales
     ok = [k for k, i in enumerate(stats["frame_indices"]) if str(i) not in stats["fallback_frames"]]
     assert len(ok) >= 20
-    # Exact affine priors: recovered to 1e-3 relative (the accumulated pixel-centre error).
-    np.testing.assert_allclose(np.array(stats["frame_scale"])[ok], alpha[ok], rtol=1e-3)
-    np.testing.assert_allclose(np.array(stats["frame_shift"])[ok], beta[ok], atol=3e-3)
+    # Exact affine priors: recovered to 1e-3 relative (the accumulated pixel-centre error) about
+    # one global factor that the search resolves to 0.5 % (its bracket; measured 0.11 %).
+    ratio = np.array(stats["frame_scale"])[ok] / alpha[ok]
+    assert np.median(ratio) == pytest.approx(1.0, abs=5e-3)
+    np.testing.assert_allclose(ratio / np.median(ratio), 1.0, rtol=1e-3)
+    np.testing.assert_allclose(np.array(stats["frame_shift"])[ok], np.median(ratio) * beta[ok], atol=3e-3)
     # At the default threshold the frames facing a wall have no planar shift (11 of 24 here) and
-    # their pairs place them: to 1 % (measured 0.96 % at most, 0.42 % median).
+    # their pairs place them relative to the others: to 1.5 % (measured 0.64 % at most, 0.14 %
+    # median). The global factor is then unobservable (the profile within its min_gain) and
+    # stays the priors' own on the median frame, 3.8 % from this capture's metric frame 0.
     default = PlaneScaffold().run(capture).stats
     assert default["frames_without_planar_shift"] > stats["frames_without_planar_shift"]
-    errors = np.abs(np.array(default["frame_scale"])[ok] / alpha[ok] - 1.0)
+    ratio = np.array(default["frame_scale"])[ok] / alpha[ok]
+    errors = np.abs(ratio / np.median(ratio) - 1.0)
     assert errors.max() < 0.015 and np.median(errors) < 0.006
 
 

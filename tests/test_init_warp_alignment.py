@@ -14,7 +14,7 @@ from tests.analytic_room import EXACT_PRIOR_SHIFTS, warped_prior, write_room
 def _inputs(capture, scaffold: PlaneScaffold):
     """The scaffold's prepared frames, global alignment and plane samples."""
     frames = [scaffold._prepare(capture, i, True, _ScaffoldStats()) for i in capture.train_indices]
-    solved = scaffold._align([f.view for f in frames], _ScaffoldStats())
+    solved = scaffold._align([f.view for f in frames], _ScaffoldStats(), capture.prior_depth_metric)
     segments = [s for k, f in enumerate(frames)
                 for s in scaffold._plane_samples(k, f, solved.scale[k], solved.shift[k])]
     return frames, solved, segments
@@ -116,7 +116,8 @@ def test_frames_without_pairs_are_left_as_they_are(tmp_path, yaws):
     warped = refine_with_warps([f.view for f in frames], solved, scaffold.global_alignment, WarpAlignmentConfig(), None,
                                segments)
     assert np.abs(warped.nodes).max() < 1e-6 and np.abs(warped.centre_correction_m).max() < 1e-6
-    assert warped.scale[0] == solved.scale[0]
+    # frame 0's scale is free under the frames' gauge, held by the mean depth to its start
+    assert warped.scale[0] == pytest.approx(solved.scale[0], rel=1e-4)
     assert len(scaffold.run(capture).points) > 0
 
 
@@ -129,7 +130,7 @@ def test_a_planar_shift_its_pairs_contradict_is_released(tmp_path):
     frames = [scaffold._prepare(capture, i, True, _ScaffoldStats()) for i in capture.train_indices]
     median = np.median(frames[7].prior[frames[7].positive])
     frames[7].view.planar_shift = 0.3 * median  # the exact prior's shift is 0
-    solved = scaffold._align([f.view for f in frames], _ScaffoldStats())
+    solved = scaffold._align([f.view for f in frames], _ScaffoldStats(), capture.prior_depth_metric)
     segments = [s for k, f in enumerate(frames)
                 for s in scaffold._plane_samples(k, f, solved.scale[k], solved.shift[k])]
     worst = {}

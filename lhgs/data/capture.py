@@ -32,6 +32,16 @@ MAP_KEYS = {
     "prior_depth_file_path": 2,
     "prior_normal_file_path": 3,
 }
+# A depth sensor's map (LiDAR), at the sensor's own resolution: lhgs's key, and the key
+# NeRFCapture writes. Not ground truth: it is a prior source (`lhgs priors --depth lidar`).
+SENSOR_DEPTH = "sensor_depth_file_path"
+NERFCAPTURE_DEPTH = "depth_path"
+# Metres per unit of a 16-bit sensor depth PNG without NeRFCapture's `depth_integer_scale`:
+# millimetres, the convention of nerfstudio's depth PNGs.
+PNG_DEPTH_M_PER_UNIT = 1e-3
+# Extensions tried, in order, for an image path written without one (NeRFCapture's habit).
+IMAGE_EXTENSIONS = (".png", ".jpg", ".jpeg")
+INTRINSIC_KEYS = ("w", "h", "fl_x", "fl_y", "cx", "cy")
 
 
 @dataclass(frozen=True)
@@ -72,6 +82,7 @@ class Frame:
     maps: dict[str, Path] = field(default_factory=dict)  # MAP_KEYS key -> file
     exposure: Exposure | None = None
     timestamp: float | None = None
+    sensor_depth_path: Path | None = None  # [h, w] sensor depth at its own resolution (SENSOR_DEPTH)
 
     @property
     def viewmat(self) -> np.ndarray:
@@ -87,10 +98,20 @@ class Capture:
     """One capture folder. Index frames by their position in capture order."""
 
     def __init__(self, root: Path, frames: list[Frame], scene_info: dict[str, Any],
-                 prior_depth_space: str = DEFAULT_SPACE):
+                 prior_depth_space: str = DEFAULT_SPACE, prior_sources: dict[str, str] | None = None,
+                 deviations: list[str] | None = None, depth_m_per_unit: float = PNG_DEPTH_M_PER_UNIT,
+                 prior_depth_metric: bool = False):
         self.root, self.frames, self.scene_info = root, frames, scene_info
         # "depth": priors affine in z; "inverse": affine in 1/z (lhgs.data.prior_depth).
         self.prior_depth_space = prior_depth_space
+        # What made each prior ("depth", "normal" -> e.g. "depth_anything_v2 (folder)"), from `lhgs priors`.
+        self.prior_sources = dict(prior_sources or {})
+        # How the folder departs from the canonical format, in words (`lhgs validate` lists them).
+        self.deviations = list(deviations or [])
+        self.depth_m_per_unit = depth_m_per_unit  # of 16-bit sensor depth PNGs
+        # True: the depth priors are metres up to their errors (LiDAR, a metric network), so a
+        # scale the parallax cannot tell from theirs stays theirs; False: unknown (the format's rule).
+        self.prior_depth_metric = prior_depth_metric
 
     @classmethod
     def load(cls, root: str | Path) -> Capture:
@@ -108,11 +129,26 @@ class Capture:
         if not isinstance(frames_meta, list) or not frames_meta:
             raise CaptureError(path, "frames", frames_meta, "must be a non-empty list of frames")
         explicit_split = any(isinstance(f, dict) and "split" in f for f in frames_meta)
-        frames = [_parse_frame(root, path, meta, i, f, explicit_split) for i, f in enumerate(frames_meta)]
+        deviations = _Deviations()
+        frames = [_parse_frame(root, path, meta, i, f, explicit_split, deviations) for i, f in enumerate(frames_meta)]
         space = meta.get("prior_depth_space", DEFAULT_SPACE)
         if space not in SPACES:
             raise CaptureError(path, "prior_depth_space", space, f"must be one of {', '.join(map(repr, SPACES))}")
-        return cls(root, frames, meta.get("scene_info", {}), space)
+        sources = meta.get("prior_sources", {})
+        if not isinstance(sources, dict) or not all(isinstance(v, str) for v in sources.values()):
+            raise CaptureError(path, "prior_sources", sources, "expected an object of strings")
+        scale = meta.get("depth_integer_scale")
+        m_per_unit = PNG_DEPTH_M_PER_UNIT if scale is None else _number(path, "depth_integer_scale", scale, True)
+        if not explicit_split:
+            deviations.add("no frame has 'split': frame i is a test view when i % 8 == 0")
+        if any(f.sensor_depth_path is not None and f.sensor_depth_path.suffix == ".png" for f in frames):
+            deviations.add("sensor depth PNGs: metres = value x " + (
+                f"{m_per_unit:g} (depth_integer_scale)" if scale is not None else
+                f"{m_per_unit:g} (no depth_integer_scale: millimetres, nerfstudio's convention)"))
+        metric = meta.get("prior_depth_metric", False)
+        if not isinstance(metric, bool):
+            raise CaptureError(path, "prior_depth_metric", metric, "expected true or false")
+        return cls(root, frames, meta.get("scene_info", {}), space, sources, deviations.lines(), m_per_unit, metric)
 
     def __len__(self) -> int:
         return len(self.frames)
@@ -203,14 +239,28 @@ class Capture:
         """[H, W, 3] monocular normal prior, camera frame, OpenGL axes."""
         return self.map(i, "prior_normal_file_path")
 
+    def sensor_depth(self, i: int) -> np.ndarray | None:
+        """[h, w] the depth sensor's z-depth (metres) at its own resolution, 0 where none; None if absent."""
+        frame = self.frames[i]
+        path = frame.sensor_depth_path
+        if path is None:
+            return None
+        where = f"frames[{i}].{SENSOR_DEPTH}"
+        arr = _read_map(path, where, self.depth_m_per_unit)
+        if arr.ndim != 2:
+            raise CaptureError(path, where, arr.shape, "expected shape (h, w)")
+        return np.where(np.isfinite(arr) & (arr > 0), arr, 0.0).astype(np.float32)
 
-def _read_map(path: Path, where: str) -> np.ndarray:
+
+def _read_map(path: Path, where: str, m_per_unit: float = PNG_DEPTH_M_PER_UNIT) -> np.ndarray:
     try:
-        if path.suffix == ".png":  # nerfstudio-style 16-bit depth in millimetres
+        if path.suffix == ".png":  # 16-bit depth: nerfstudio's millimetres, or NeRFCapture's depth_integer_scale
             raw = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-            if raw is None or raw.dtype != np.uint16:
-                raise ValueError("expected a 16-bit PNG")
-            return raw.astype(np.float32) / 1000.0
+            if raw is None or raw.dtype != np.uint16 or raw.ndim != 2:
+                raise ValueError("expected a single-channel 16-bit PNG")
+            return (raw.astype(np.float64) * m_per_unit).astype(np.float32)
+        if path.suffix != ".npy":
+            raise ValueError("expected .npy (float32) or a 16-bit .png")
         return np.asarray(np.load(path, allow_pickle=False), dtype=np.float32)
     except (OSError, ValueError, EOFError) as err:
         raise CaptureError(path, where, str(path), f"unreadable map ({err})") from None
@@ -267,13 +317,29 @@ def _matrix(path: Path, key: str, value: Any) -> np.ndarray:
     return mat
 
 
-def _parse_frame(root: Path, path: Path, meta: dict, i: int, f: Any, explicit_split: bool) -> Frame:
+class _Deviations:
+    """Departures from the canonical format, counted over frames: one line each."""
+
+    def __init__(self) -> None:
+        self.counts: dict[str, int] = {}
+
+    def add(self, line: str) -> None:
+        self.counts[line] = self.counts.get(line, 0) + 1
+
+    def lines(self) -> list[str]:
+        return [line if n == 1 else f"{line} ({n} frames)" for line, n in self.counts.items()]
+
+
+def _parse_frame(root: Path, path: Path, meta: dict, i: int, f: Any, explicit_split: bool,
+                 deviations: _Deviations) -> Frame:
     if not isinstance(f, dict):
         raise CaptureError(path, f"frames[{i}]", f, "expected an object")
     for key in ("file_path", "transform_matrix"):
         if key not in f:
             raise CaptureError(path, f"frames[{i}].{key}", None, "missing")
-    image_path = _existing(root, path, f"frames[{i}].file_path", f["file_path"])
+    image_path = _image(root, path, i, f["file_path"], deviations)
+    if any(k in f and f[k] != meta.get(k) for k in INTRINSIC_KEYS):
+        deviations.add("per-frame intrinsics that differ from the top level's")
     c2w = _matrix(path, f"frames[{i}].transform_matrix", f["transform_matrix"])
     gt = f.get("gt_transform_matrix")
     gt_c2w = None if gt is None else _matrix(path, f"frames[{i}].gt_transform_matrix", gt)
@@ -287,7 +353,30 @@ def _parse_frame(root: Path, path: Path, meta: dict, i: int, f: Any, explicit_sp
     exposure = _exposure(path, i, f["exposure"]) if "exposure" in f else None
     ts = f.get("timestamp")
     timestamp = None if ts is None else _number(path, f"frames[{i}].timestamp", ts)
-    return Frame(i, image_path, c2w, split, _intrinsics(path, meta, f, i), gt_c2w, maps, exposure, timestamp)
+    sensor = _sensor_depth(root, path, i, f, deviations)
+    return Frame(i, image_path, c2w, split, _intrinsics(path, meta, f, i), gt_c2w, maps, exposure, timestamp, sensor)
+
+
+def _image(root: Path, path: Path, i: int, rel: Any, deviations: _Deviations) -> Path:
+    """The image of frame i; a path without an extension (NeRFCapture writes "images/0") is
+    resolved to the first of IMAGE_EXTENSIONS that exists, and named as a deviation."""
+    key = f"frames[{i}].file_path"
+    if isinstance(rel, str) and rel and not Path(rel).suffix and not (root / rel).is_file():
+        for ext in IMAGE_EXTENSIONS:
+            if (root / (rel + ext)).is_file():
+                deviations.add(f"file_path without an extension, resolved to {ext}")
+                return root / (rel + ext)
+    return _existing(root, path, key, rel)
+
+
+def _sensor_depth(root: Path, path: Path, i: int, f: dict, deviations: _Deviations) -> Path | None:
+    if SENSOR_DEPTH in f and NERFCAPTURE_DEPTH in f:
+        raise CaptureError(path, f"frames[{i}].{NERFCAPTURE_DEPTH}", f[NERFCAPTURE_DEPTH],
+                           f"a frame gives {SENSOR_DEPTH} or NeRFCapture's {NERFCAPTURE_DEPTH}, not both")
+    if NERFCAPTURE_DEPTH in f:
+        deviations.add(f"sensor depth under NeRFCapture's '{NERFCAPTURE_DEPTH}' (lhgs: '{SENSOR_DEPTH}')")
+        return _existing(root, path, f"frames[{i}].{NERFCAPTURE_DEPTH}", f[NERFCAPTURE_DEPTH])
+    return _existing(root, path, f"frames[{i}].{SENSOR_DEPTH}", f[SENSOR_DEPTH]) if SENSOR_DEPTH in f else None
 
 
 def _existing(root: Path, path: Path, key: str, rel: Any) -> Path:

@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections import Counter
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -26,15 +27,26 @@ class CaptureSummary:
     maps: dict[str, int]  # MAP_KEYS key -> number of frames that have it
     gt_poses: int
     exposures: int
+    image_formats: dict[str, int] = field(default_factory=dict)  # file suffix -> frames
+    sensor_depth: dict[str, int] = field(default_factory=dict)  # "WxH" of the sensor maps -> frames
+    prior_sources: dict[str, str] = field(default_factory=dict)
+    deviations: list[str] = field(default_factory=list)
 
     def lines(self) -> list[str]:
+        formats = ", ".join(f"{ext} {self._count(n)}" for ext, n in self.image_formats.items())
         out = [
             f"capture {self.root}",
             f"  frames: {self.n_frames} ({self.n_train} train, {self.n_test} test), {self.width}x{self.height}",
+            f"  images: {formats}",
             f"  ground-truth poses: {self._count(self.gt_poses)}",
             f"  exposure records: {self._count(self.exposures)}",
         ]
         out += [f"  {key.removesuffix('_file_path')}: {self._count(n)}" for key, n in self.maps.items()]
+        sensor = ", ".join(f"{size} on {self._count(n)}" for size, n in self.sensor_depth.items())
+        out.append(f"  sensor depth: {sensor or 'none'}")
+        out += [f"  {kind} prior from: {source}" for kind, source in self.prior_sources.items()]
+        out.append("  deviations from the capture format: " + ("none" if not self.deviations else ""))
+        out += [f"    - {line}" for line in self.deviations]
         return out
 
     def _count(self, n: int) -> str:
@@ -56,6 +68,11 @@ def validate_capture(root: str | Path) -> CaptureSummary:
             if key == "prior_depth_file_path" and capture.prior_depth_space == "inverse":
                 depth = capture.map(frame.index, "depth_file_path") if "depth_file_path" in frame.maps else None
                 _check_inverse(arr, depth, frame.maps[key], f"frames[{frame.index}].{key}")
+    sensor: Counter[str] = Counter()
+    for frame in capture.frames:
+        depth = capture.sensor_depth(frame.index)
+        if depth is not None:
+            sensor[f"{depth.shape[1]}x{depth.shape[0]}"] += 1
     first = capture.frames[0].intrinsics
     return CaptureSummary(
         root=capture.root,
@@ -67,6 +84,10 @@ def validate_capture(root: str | Path) -> CaptureSummary:
         maps={key: sum(key in f.maps for f in capture.frames) for key in MAP_KEYS},
         gt_poses=sum(f.gt_c2w_gl is not None for f in capture.frames),
         exposures=sum(f.exposure is not None for f in capture.frames),
+        image_formats=dict(Counter(f.image_path.suffix.lower() for f in capture.frames)),
+        sensor_depth=dict(sensor),
+        prior_sources=capture.prior_sources,
+        deviations=capture.deviations,
     )
 
 

@@ -15,7 +15,7 @@ from typing import Any
 import cv2
 import numpy as np
 
-from lhgs.data.capture import TRANSFORMS, Exposure, Intrinsics
+from lhgs.data.capture import SENSOR_DEPTH, TRANSFORMS, Exposure, Intrinsics
 
 # Sub-folder and per-frame key of each optional map.
 MAP_FOLDERS = {
@@ -23,6 +23,7 @@ MAP_FOLDERS = {
     "normal_file_path": "normal",
     "prior_depth_file_path": "priors/depth",
     "prior_normal_file_path": "priors/normal",
+    SENSOR_DEPTH: "sensor/depth",
 }
 
 
@@ -37,10 +38,12 @@ class FrameRecord:
     maps: dict[str, np.ndarray] = field(default_factory=dict)  # MAP_FOLDERS key -> array
     exposure: Exposure | None = None
     timestamp: float | None = None
+    intrinsics: Intrinsics | None = None  # the frame's own, written where they differ from the top level's
 
 
 def write_capture(root: str | Path, intrinsics: Intrinsics, frames: Iterable[FrameRecord],
-                  scene_info: dict[str, Any] | None = None, prior_depth_space: str = "depth") -> Path:
+                  scene_info: dict[str, Any] | None = None, prior_depth_space: str = "depth",
+                  prior_sources: dict[str, str] | None = None, prior_depth_metric: bool = False) -> Path:
     """Write ``frames`` under ``root``; returns the path of transforms.json.
 
     ``prior_depth_space`` is written only when it is not the default ``depth``, so captures
@@ -56,11 +59,14 @@ def write_capture(root: str | Path, intrinsics: Intrinsics, frames: Iterable[Fra
     entries = []
     for i, rec in enumerate(frames):
         name = f"{i:04d}"
-        if rec.image.dtype != np.uint8 or rec.image.shape != (intrinsics.height, intrinsics.width, 3):
-            raise ValueError(f"frame {i}: image must be uint8 [{intrinsics.height}, {intrinsics.width}, 3], "
+        own = rec.intrinsics or intrinsics
+        if rec.image.dtype != np.uint8 or rec.image.shape != (own.height, own.width, 3):
+            raise ValueError(f"frame {i}: image must be uint8 [{own.height}, {own.width}, 3], "
                              f"got {rec.image.dtype} {rec.image.shape}")
         cv2.imwrite(str(root / "images" / f"{name}.png"), rec.image[..., ::-1], [cv2.IMWRITE_PNG_COMPRESSION, 6])
         entry: dict[str, Any] = {"file_path": f"images/{name}.png", "transform_matrix": _rows(rec.c2w_gl)}
+        top, mine = _intrinsic_keys(intrinsics), _intrinsic_keys(own)
+        entry.update({k: v for k, v in mine.items() if v != top[k]})
         if rec.gt_c2w_gl is not None:
             entry["gt_transform_matrix"] = _rows(rec.gt_c2w_gl)
         if rec.split is not None:
@@ -76,19 +82,15 @@ def write_capture(root: str | Path, intrinsics: Intrinsics, frames: Iterable[Fra
         if rec.timestamp is not None:
             entry["timestamp"] = float(rec.timestamp)
         entries.append(entry)
-    meta: dict[str, Any] = {
-        "w": intrinsics.width,
-        "h": intrinsics.height,
-        "fl_x": intrinsics.fx,
-        "fl_y": intrinsics.fy,
-        "cx": intrinsics.cx,
-        "cy": intrinsics.cy,
-        "camera_model": intrinsics.camera_model,
-    }
+    meta: dict[str, Any] = {**_intrinsic_keys(intrinsics), "camera_model": intrinsics.camera_model}
     if intrinsics.camera_model == "OPENCV":
         meta.update(dict(zip(("k1", "k2", "p1", "p2"), intrinsics.distortion)))
     if prior_depth_space != "depth":
         meta["prior_depth_space"] = prior_depth_space
+    if prior_sources:
+        meta["prior_sources"] = dict(prior_sources)
+    if prior_depth_metric:
+        meta["prior_depth_metric"] = True
     meta["frames"] = entries
     if scene_info:
         meta["scene_info"] = scene_info
@@ -97,6 +99,10 @@ def write_capture(root: str | Path, intrinsics: Intrinsics, frames: Iterable[Fra
     tmp.write_text(json.dumps(meta, indent=1))
     tmp.replace(path)
     return path
+
+
+def _intrinsic_keys(intr: Intrinsics) -> dict[str, Any]:
+    return {"w": intr.width, "h": intr.height, "fl_x": intr.fx, "fl_y": intr.fy, "cx": intr.cx, "cy": intr.cy}
 
 
 def _rows(mat: np.ndarray) -> list[list[float]]:

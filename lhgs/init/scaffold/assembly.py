@@ -10,8 +10,9 @@ reference and the scale random-walks over a sweep. The fit against the scaffold 
 check: a frame whose overlap disagrees with its global alignment is not refined per plane.
 The scaffold lives in the device-pose frame. Its scale is searched so that the aligned frames
 agree with the metric device poses (lhgs.init.scaffold.metric_scale); with ``metric_scale=False`` it is the
-first training frame's prior (the paper's step 0). Frame 0's shift is corrected like every other
-frame's.
+priors' own on the median frame (a metric prior), or with ``global_alignment.gauge =
+"first_frame"`` the first training frame's prior (the paper's step 0). Frame 0's shift, and
+under the frames' gauge its scale, are corrected like every other frame's.
 """
 
 from __future__ import annotations
@@ -82,9 +83,9 @@ class PlaneScaffold:
     consensus: ConsensusConfig = field(default_factory=ConsensusConfig)
     metric: MetricScaleConfig = field(default_factory=MetricScaleConfig)
     # True searches the one global depth scale that makes the aligned frames agree with the
-    # metric device poses (lhgs.init.scaffold.metric_scale): with a relative prior frame 0's scale is
-    # arbitrary and the parallax is then inconsistent across every pair. False: frame 0's prior
-    # sets the scale (the paper's step 0; right for a metric prior).
+    # metric device poses (lhgs.init.scaffold.metric_scale): a relative prior's scale is arbitrary
+    # and the parallax is then inconsistent across every pair. False: the priors' own scale on
+    # the gauge (global_alignment.gauge; right for a metric prior).
     metric_scale: bool = True
     # True refines all frames' scales and shifts jointly with a smooth warp per frame
     # (lhgs.init.scaffold.warp.alignment): one scale and shift per frame leave each frame's tilt, which
@@ -136,7 +137,7 @@ class PlaneScaffold:
         if self.use_planes and not use_planes:
             stats.warnings.append("no normal prior in the capture: planes are skipped")
         frames = [self._prepare(capture, i, use_planes, stats) for i in indices]
-        solved = self._align([f.view for f in frames], stats)
+        solved = self._align([f.view for f in frames], stats, capture.prior_depth_metric)
         if self.warp_alignment:
             solved = self._unwarp(capture, frames, solved)
         consensus = self._consensus(frames, solved) if use_planes and self.plane_consensus else None
@@ -213,7 +214,8 @@ class PlaneScaffold:
         if reference and not positive.any():
             raise CaptureError(frame.maps["prior_depth_file_path"], f"frames[{i}].prior_depth_file_path",
                                "no positive value",
-                               "the first training frame sets the scaffold's scale and needs positive prior depth")
+                               "the first training frame links the others through their overlaps "
+                               "and needs positive prior depth")
         singular = not positive.any() or is_singular(prior[positive], self.alignment.min_relative_spread)
         labels, planar = None, float("nan")
         if use_planes:
@@ -248,12 +250,13 @@ class PlaneScaffold:
         stats.inverse_unmapped_pixels += found.invalid_pixels
         return found.depth, found.segmentation
 
-    def _align(self, views: list[FrameView], stats: _ScaffoldStats) -> GlobalAlignment:
+    def _align(self, views: list[FrameView], stats: _ScaffoldStats, metric_priors: bool) -> GlobalAlignment:
         """Every frame's global scale and shift, at the metric scale when ``metric_scale``."""
         if not self.metric_scale:
             return align_frames(views, self.global_alignment)
-        found = estimate_metric_scale(views, self.global_alignment, self.metric)
+        found = estimate_metric_scale(views, self.global_alignment, self.metric, metric_priors)
         stats.metric_scale, stats.metric_inconsistency = found.scale, found.inconsistency
+        stats.metric_scale_interval = found.interval
         return found.alignment
 
     def _unwarp(self, capture: Capture, frames: list[_Frame], solved: GlobalAlignment) -> GlobalAlignment:
@@ -265,7 +268,7 @@ class PlaneScaffold:
                     for seg in self._plane_samples(k, f, solved.scale[k], solved.shift[k])]
         warped = refine_with_warps([f.view for f in frames], solved, self.global_alignment, self.warp,
                                    None if None in times else np.array(times), segments,
-                                   fix_reference=not self.metric_scale)
+                                   fix_reference=not self.metric_scale and self.global_alignment.gauge == "first_frame")
         placed = np.isfinite(warped.scale)  # [F] the frames the warp alignment refined
         for k, frame in enumerate(frames):
             if placed[k]:
@@ -374,8 +377,10 @@ class _ScaffoldStats:
     frames_without_planar_shift: int = 0  # too few oblique plane pixels: the pairs place their shift
     inverse_frames_without_shift: int = 0  # inverse priors converted with b = 0 (no trusted planar fit)
     inverse_unmapped_pixels: int = 0  # inverse-prior pixels with 0 < p <= b: no depth
-    metric_scale: float = 1.0  # the global depth factor found (1: frame 0's prior scale kept)
+    metric_scale: float = 1.0  # the global depth factor found (1: the priors' scale on the gauge kept)
     metric_inconsistency: float | None = None  # its mean capped |log depth ratio| over pairs
+    # (low, high): the factors the parallax cannot tell from the found one (MetricScale.interval)
+    metric_scale_interval: tuple[float, float] | None = None
     points_before_downsample: int = 0
     voxel_size_m: float | None = None
     mode: str = "planes"

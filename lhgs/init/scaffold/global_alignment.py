@@ -9,9 +9,12 @@ gives one residual, the log of the ratio of the two depths:
     log(q alpha_i (D_i + b_i) + t_z) - log(alpha_j (D_j + b_j)),
 
 taken over all pairs of overlapping frames (the loop closure of a full turn included). Each
-pair's median ratio gives one equation in the log scales, solved by linear least squares with
-alpha_0 = 1: the first frame's prior sets the scale (docs/paper.md §1 step 0); the pairs' pixels
-share one smooth prior warp, so a pair is one measurement, not thousands. Log ratios are scale-free:
+pair's median ratio gives one equation in the log scales, solved by linear least squares; the
+pairs' pixels share one smooth prior warp, so a pair is one measurement, not thousands. The pairs
+fix the scales only relative to each other. The gauge that fixes them all (``gauge``): by default
+the median frame's scale is the reference scale, so that no single frame's prior decides the
+scaffold's scale (a metric prior is then metric on the frames' median, whatever one frame's bend);
+``first_frame`` holds alpha_0 instead, the paper's step 0 (docs/paper.md §1), for ablations. Log ratios are scale-free:
 depth residuals instead would shrink with every alpha but the fixed one and pull the solution
 towards zero. Per-frame errors no longer add up frame after frame as in a chain of two-frame fits.
 The shifts b_t come from each frame's own planes (lhgs.init.scaffold.planar_shift): pairs fix them
@@ -29,6 +32,8 @@ from scipy.sparse.csgraph import connected_components
 
 from lhgs.init.scaffold.pair_samples import PairRatios, PairSamples
 
+GAUGES = ("frames", "first_frame")
+
 
 @dataclass(frozen=True)
 class GlobalAlignmentConfig:
@@ -44,10 +49,16 @@ class GlobalAlignmentConfig:
     # Depth-consistency gates of the successive passes (relative depth difference): the first
     # pass starts from a crude guess (priors of unrelated scale), later ones from the solution.
     gates_rel: tuple[float, ...] = (10.0, 0.1, 0.05)
+    # What the reference scale fixes (GAUGES): ``frames``, the median of all linked frames' log
+    # scales; ``first_frame``, frame 0's scale (the paper's step 0), whose bent or mis-scaled
+    # prior then sets every frame's depth (docs/decisions.md, "Scale done right").
+    gauge: str = "frames"
 
     def validate(self) -> None:
         if self.pixel_stride < 1 or not self.gates_rel:
             raise ValueError("pixel_stride must be >= 1 and gates_rel non-empty")
+        if self.gauge not in GAUGES:
+            raise ValueError(f"gauge = {self.gauge!r}: choose one of {', '.join(GAUGES)}")
         if self.max_pair_angle_fov <= 0 or not 0 <= self.min_pair_fraction < 1:
             raise ValueError("max_pair_angle_fov must be positive, min_pair_fraction in [0, 1)")
 
@@ -67,19 +78,20 @@ class FrameView:
 class GlobalAlignment:
     scale: np.ndarray  # [F] alpha_t, depth = alpha_t * prior + beta_t (metres of the reference scale)
     shift: np.ndarray  # [F] beta_t
-    constrained: np.ndarray  # [F] bool: linked to frame 0 by overlapping pairs; others are NaN
+    constrained: np.ndarray  # [F] bool: linked to frame 0 (and so to each other) by overlapping pairs; others are NaN
     pairs: int  # pairs that entered the final solve
 
 
 def align_frames(views: list[FrameView], cfg: GlobalAlignmentConfig, reference_scale: float = 1.0,
                  samples: PairSamples | None = None) -> GlobalAlignment:
-    """Per-frame scale and shift of ``views`` (capture order), frame 0's scale fixed at
-    ``reference_scale`` (1: its prior sets the scale; lhgs.init.scaffold.metric_scale searches it).
+    """Per-frame scale and shift of ``views`` (capture order), the gauge (``cfg.gauge``) at
+    ``reference_scale`` (1: the priors' own scale; lhgs.init.scaffold.metric_scale searches it).
     ``samples``: ``pair_samples(views, cfg)``, passed in by callers that align many times."""
     count = len(views)
     samples = pair_samples(views, cfg) if samples is None else samples
     medians = samples.prior_median
-    log_scale = np.log(reference_scale * medians[0] / medians)  # start: similar depth in every view
+    # start: similar depth in every view, the gauge's depth at the reference scale
+    log_scale = np.log(reference_scale * gauge_depth(medians, cfg.gauge) / medians)
     # Shifts: each frame's own planarity estimate (none: no shift); pairs fix shifts only
     # relative to each other, not one common to all frames.
     shift = np.nan_to_num(np.array([v.planar_shift for v in views]))
@@ -94,8 +106,15 @@ def align_frames(views: list[FrameView], cfg: GlobalAlignmentConfig, reference_s
         if pairs == 0:
             break
         log_scale = _solve_log_scales(samples.i, samples.j, ratios, count, constrained, log_scale)
+        if cfg.gauge == "frames":  # the solve held frame 0; the gauge moves all linked frames alike
+            log_scale[constrained] += np.log(reference_scale) - np.median(log_scale[constrained])
     scale = np.where(constrained, np.exp(log_scale), np.nan)
     return GlobalAlignment(scale, np.where(constrained, scale * shift, np.nan), constrained, pairs)
+
+
+def gauge_depth(medians: np.ndarray, gauge: str) -> float:
+    """The gauge's median prior (prior units) of the frames' median priors [F] (NaN: none)."""
+    return float(medians[0] if gauge == "first_frame" else np.exp(np.nanmedian(np.log(medians))))
 
 
 def pair_samples(views: list[FrameView], cfg: GlobalAlignmentConfig) -> PairSamples:

@@ -156,7 +156,8 @@ def refine_with_warps(views: list[FrameView], solved: GlobalAlignment, align_cfg
     seconds; None: ``frame_interval_s`` apart) with a warp and a centre correction per frame;
     ``segments``: the frames' plane pixels, kept flat (lhgs.init.scaffold.warp.planarity).
     ``fix_reference``: frame 0's depth is the scaffold's reference as it is (its scale, shift
-    and warp held; the paper's step 0) instead of the gauge holding the frames' mean depth."""
+    and warp held; the paper's step 0) instead of the gauge holding the frames' mean depth;
+    ``align_cfg.gauge``: whether frame 0's scale is held while the mean depth is."""
     count = len(views)
     # a frame may have its own intrinsics
     grids = [WarpGrid.of_image(v.K, *v.prior.shape, cfg.nodes_x, cfg.nodes_y) for v in views]
@@ -172,7 +173,9 @@ def refine_with_warps(views: list[FrameView], solved: GlobalAlignment, align_cfg
     prior = _Priors(np.array([v.planar_shift for v in views]), samples.prior_median, grid, cfg, x, linked, times,
                     not fix_reference)
     free = np.repeat(linked, size).reshape(count, size)
-    free[0, LOG_SCALE] = False  # frame 0's scale is the scaffold's
+    # Under the first-frame gauge frame 0's scale is the scaffold's; under the frames' gauge the
+    # mean depth hold fixes the scale and frame 0's bend is corrected like any other frame's.
+    free[0, LOG_SCALE] = align_cfg.gauge != "first_frame"
     free[0, CENTRE] = False  # and its centre the device's: the corrections are relative to it
     if fix_reference:
         free[0] = False
