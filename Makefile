@@ -10,13 +10,16 @@ setup: $(VENV)/.installed
 
 # torch first, as the CPU wheel: a bare torch requirement would pull a multi-GB CUDA build.
 # gsplat (the reference implementation in tests, the CUDA backend on a GPU) goes in without
-# its dependencies for the same reason; the ones its pure-PyTorch code needs are ours.
+# its dependencies for the same reason; the ones its pure-PyTorch code needs are ours. So does the
+# lpips package (the LPIPS parity test; its torchvision cannot load beside this torch, and the test
+# stands a stand-in for it).
 $(VENV)/.installed: pyproject.toml
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install -q --upgrade pip
 	$(BIN)/pip install -q torch==2.13.0
 	$(BIN)/pip install -q -e '.[test]'
 	$(BIN)/pip install -q --no-deps gsplat==1.5.3
+	$(BIN)/pip install -q --no-deps lpips==0.1.4
 	touch $@
 
 DEMO := runs/demo

@@ -16,8 +16,9 @@ RUNS = {
 }
 
 
-def make_sweep(root: Path) -> Path:
-    """Four finished runs, a row reusing r2 on studio, and a row whose run never finished."""
+def make_sweep(root: Path, prior_sources: dict[str, dict] | None = None) -> Path:
+    """Four finished runs, a row reusing r2 on studio, and a row whose run never finished;
+    ``prior_sources``: scene -> the sources its runs record."""
     rows = []
     for i, ((label, scene), (rid, psnr, psnr_ttr, ssim_ttr, train_s)) in enumerate(RUNS.items()):
         folder = root / "runs" / scene / rid
@@ -26,7 +27,8 @@ def make_sweep(root: Path) -> Path:
             run.curve_row({"train_s": t, "step": int(t), "n_gaussians": 1000, "psnr": value, "ssim": 0.5})
         run.write_results({"ids": {"run_id": rid, "method": label, "scene": scene, "seed": 0},
                            "psnr": psnr, "psnr_ttr": psnr_ttr, "ssim": ssim_ttr - 0.02, "ssim_ttr": ssim_ttr,
-                           "lpips": None, "lpips_ttr": None, "n_gaussians": 1000, "train_s": train_s})
+                           "lpips": None, "lpips_ttr": None, "n_gaussians": 1000, "train_s": train_s,
+                           "prior_sources": (prior_sources or {}).get(scene, {})})
         run.mark_complete()
         rows.append({"row": i % 2, "label": label, "scene": scene, "seed": 0, "run_id": rid, "source_run_id": rid,
                      "action": "launch", "reasons": [], "folder": str(folder)})

@@ -161,3 +161,49 @@ def test_a_cached_trunk_that_fails_its_hash_or_lacks_heads_is_not_used(tmp_path,
     monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None)
     result = load_lpips(LPIPSConfig())
     assert isinstance(result, Unavailable) and "lpips package" in result.reason
+
+
+def _fake_torchvision(trunk: dict):
+    """A stand-in for torchvision, whose build cannot load beside this torch: ``models.alexnet``
+    gives torchvision's ``features`` layout holding ``trunk``'s weights, all the lpips package
+    reads of it."""
+    import types
+
+    from lhgs.eval.lpips import AlexTrunk
+
+    def alexnet(pretrained=False, **_):
+        net = AlexTrunk()
+        net.features.load_state_dict({k.removeprefix("features."): v for k, v in trunk.items()
+                                      if k.startswith("features.")})
+        return net
+
+    package, models = types.ModuleType("torchvision"), types.ModuleType("torchvision.models")
+    models.alexnet = alexnet
+    package.models = models
+    return package, models
+
+
+@pytest.mark.skipif(importlib.util.find_spec("lpips") is None, reason="the lpips package is not installed")
+def test_parity_with_the_lpips_package_on_random_trunk_weights(tmp_path, monkeypatch):
+    import sys
+
+    trunk, _ = _random_weights(3)
+    package, models = _fake_torchvision(trunk)
+    monkeypatch.setitem(sys.modules, "torchvision", package)
+    monkeypatch.setitem(sys.modules, "torchvision.models", models)
+    for name in [m for m in sys.modules if m == "lpips" or m.startswith("lpips.")]:
+        monkeypatch.delitem(sys.modules, name)
+    import lpips
+
+    # The package's own v0.1 heads, the random trunk in both.
+    reference = lpips.LPIPS(net="alex", version="0.1", pretrained=True, pnet_rand=True, verbose=False).eval()
+    heads = importlib.util.find_spec("lpips").submodule_search_locations[0] + "/weights/v0.1/alex.pth"
+    trunk_path = tmp_path / "alexnet.pth"
+    torch.save(trunk, trunk_path)
+    ours = LPIPS.from_files(trunk_path, heads)
+    g = torch.Generator().manual_seed(5)
+    x, y = torch.rand(3, 3, 64, 80, generator=g), torch.rand(3, 3, 64, 80, generator=g)
+    with torch.no_grad():
+        theirs = reference(x, y, normalize=True).flatten()  # inputs in [0, 1], as ours
+    torch.testing.assert_close(ours(x, y), theirs, rtol=1e-5, atol=1e-5)
+    assert theirs.min() > 0

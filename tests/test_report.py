@@ -138,3 +138,13 @@ def test_summary_prints_the_reports_own_tables(tmp_path, capsys):
     (tmp_path / "empty").mkdir()
     assert main(["summary", str(tmp_path / "empty")]) == 0
     assert capsys.readouterr().out == "(no finished runs)\n"
+
+
+def test_the_priors_sources_reach_the_summary(tmp_path):
+    sources = {"depth": "lidar (sensor depth)", "normal": "from_depth (plane fits)"}
+    rows = collect(make_sweep(tmp_path / "sweep", {"bedroom": sources}))
+    assert {r.scene: r.prior_sources for r in rows if r.prior_sources} == {"bedroom": sources}
+    summary = write_report(rows, tmp_path / "report", "demo").read_text()
+    assert "## Priors\n\n- bedroom: depth from lidar (sensor depth); normal from from_depth (plane fits)\n" in summary
+    # Runs that recorded none (the built-in generator's captures) add no section.
+    assert "## Priors" not in write_report(collect(make_sweep(tmp_path / "plain")), tmp_path / "r2", "demo").read_text()

@@ -14,6 +14,8 @@ from lhgs.errors import LhgsError
 COMMANDS = {
     "synth": "lhgs.cli.synth",
     "validate": "lhgs.cli.validate",
+    "import": "lhgs.cli.import_capture",
+    "priors": "lhgs.cli.priors",
     "init": "lhgs.cli.init",
     "train": "lhgs.cli.train",
     "summary": "lhgs.cli.summary",

@@ -42,10 +42,7 @@ def run(args: argparse.Namespace) -> int:
     cfg = load_toml(SynthConfig, args.config) if args.config else SynthConfig.ideal() if args.ideal else SynthConfig()
     overrides = {"frames": args.frames, "seed": args.seed}
     if args.res is not None:
-        match = re.fullmatch(r"(\d+)x(\d+)", args.res)
-        if match is None:
-            raise ConfigError("lhgs synth", "--res", f"{args.res!r} is not of the form WxH (e.g. 160x120)")
-        overrides["width"], overrides["height"] = int(match[1]), int(match[2])
+        overrides["width"], overrides["height"] = parse_size("lhgs synth", args.res)
     cfg = dataclasses.replace(cfg, **{k: v for k, v in overrides.items() if v is not None})
     if args.priors is not None:
         if args.priors not in PRIOR_LEVELS:
@@ -57,3 +54,13 @@ def run(args: argparse.Namespace) -> int:
     for name in names:
         print(f"wrote {generate(name, args.out, cfg)}")
     return 0
+
+
+def parse_size(command: str, text: str) -> tuple[int, int]:
+    """(W, H) of a ``--res WxH`` argument; a ConfigError naming the flag otherwise."""
+    from lhgs.errors import ConfigError
+
+    match = re.fullmatch(r"(\d+)x(\d+)", text)
+    if match is None or min(int(match[1]), int(match[2])) < 1:
+        raise ConfigError(command, "--res", f"{text!r} is not of the form WxH (e.g. 160x120)")
+    return int(match[1]), int(match[2])

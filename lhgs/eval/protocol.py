@@ -85,6 +85,7 @@ def evaluate(capture: Capture, eval_cfg: EvalConfig, total_steps: int, trained: 
         "peak_mem_mb": peak_mb(),
         "all_pruned": len(model) == 0,
         "scene_scale_m": trained.scene_scale_m,
+        "prior_sources": capture.prior_sources,  # what made the priors (`lhgs priors`), {} when not recorded
         "stage_s": dict(trained.stage_s),
         **trained.summary,
     })

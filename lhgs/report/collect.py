@@ -33,6 +33,7 @@ class Row:
     reasons: list[str] = field(default_factory=list)
     folder: Path | None = None  # the shown run's folder (its environment.json, for regress)
     numerics: str | None = None  # the shown run's numerics mode (None: a run from before modes were recorded)
+    prior_sources: dict[str, str] = field(default_factory=dict)  # what made the capture's priors (`lhgs priors`)
 
 
 def collect(root: str | Path) -> list[Row]:
@@ -44,7 +45,8 @@ def collect(root: str | Path) -> list[Row]:
     runs = _finished_runs(Path(data.get("store", root)))
     if not index.is_file():
         return [Row("runs", i, r["ids"]["method"], r["ids"]["scene"], r["ids"].get("seed", 0), rid, "done", rid,
-                    _metrics(r), folder / "curve.csv", folder=folder, numerics=r["ids"].get("numerics"))
+                    _metrics(r), folder / "curve.csv", folder=folder, numerics=r["ids"].get("numerics"),
+                    prior_sources=r.get("prior_sources") or {})
                 for i, (rid, (r, folder)) in enumerate(sorted(runs.items()))]
     rows = []
     folders = {e.get("run_id"): e.get("folder") for e in data.get("rows", []) if isinstance(e, dict)}
@@ -60,6 +62,7 @@ def collect(root: str | Path) -> list[Row]:
             row.status = "reused" if source != rid else "done"
             row.metrics, row.curve, row.folder = _metrics(results), folder / "curve.csv", folder
             row.numerics = results["ids"].get("numerics")
+            row.prior_sources = results.get("prior_sources") or {}
         elif (Path(folders.get(source) or entry.get("folder", "")) / "FAILED.json").is_file():
             row.status = "failed"
         rows.append(row)

@@ -73,6 +73,7 @@ def write_report(rows: list[Row], out: str | Path, study: str, paper: str | None
     lines += ["## Test PSNR after test-time refinement (dB)", "", texts["psnr_ttr"],
               "## Test PSNR before refinement (dB)", "", texts["psnr"], "## Training seconds", "", texts["train_s"],
               "## Which leads are real", "", *findings(sorted(set(frame["seed"])), tables, ranks)]
+    lines += _prior_lines(rows)
     if reused:
         lines += ["Cells marked * show another row's run: the differences are no-ops on that scene "
                   "(the reasons are in `tidy.csv`'s source_run_id and the sweep's `sweep.json`).", ""]
@@ -87,6 +88,15 @@ def write_report(rows: list[Row], out: str | Path, study: str, paper: str | None
               "- `error_vs_time.png` / `.pdf`, `time_to_psnr.csv` / `.md`", ""]
     write_text_atomic(out / "summary.md", "\n".join(lines))
     return out / "summary.md"
+
+
+def _prior_lines(rows: list[Row]) -> list[str]:
+    """The priors' sources of each scene whose runs recorded them (`lhgs priors`); none: no lines."""
+    sources = {r.scene: r.prior_sources for r in rows if r.prior_sources}
+    if not sources:
+        return []
+    return ["## Priors", "", *(f"- {scene}: " + "; ".join(f"{kind} from {src}" for kind, src in found.items())
+                               for scene, found in sorted(sources.items())), ""]
 
 
 def metric_tables(frame: pd.DataFrame, metrics: tuple[str, ...], reused: set[tuple[str, str]]
