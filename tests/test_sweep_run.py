@@ -131,3 +131,50 @@ def test_the_torch_backend_agrees_with_cpu_within_the_documented_tolerance(tmp_p
     cpu, torch_ = rows["backend.name=cpu"], rows["backend.name=torch"]
     assert cpu["psnr"] > 12.0  # it trained (black renders score ~7 dB)
     assert abs(cpu["psnr"] - torch_["psnr"]) < 1.0 and abs(cpu["ssim"] - torch_["ssim"]) < 0.06
+
+
+def test_workers_that_outnumber_the_cores_are_named():
+    from lhgs.sweep.executor import oversubscription
+
+    # reproducible: two torch threads a run
+    assert oversubscription(1, 2, "reproducible") is None and oversubscription(4, 8, "reproducible") is None
+    warning = oversubscription(2, 2, "reproducible")
+    assert "--jobs 2 runs 4 torch threads on 2 cores" in warning and "use --jobs 1 here" in warning
+    assert oversubscription(2, 2, "native") is None  # native runs take the kernels' share
+
+
+def test_local_workers_get_their_share_of_the_kernel_threads(monkeypatch, tmp_path):
+    import concurrent.futures
+    import os
+
+    from lhgs import numerics
+    from lhgs.sweep import executor
+
+    seen = []
+
+    class InProcess:  # the pool's interface, run here, recording what a spawned worker would inherit
+        def __init__(self, max_workers, mp_context):
+            seen.append((max_workers, os.environ.get(numerics.ENV_THREADS), os.environ.get(numerics.ENV_MODE)))
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            return False
+
+        def submit(self, fn, task):
+            future = concurrent.futures.Future()
+            future.set_result(fn(task))
+            return future
+
+    monkeypatch.setattr(executor, "ProcessPoolExecutor", InProcess)
+    monkeypatch.delenv(numerics.ENV_THREADS, raising=False)
+    monkeypatch.setattr(numerics, "kernel_threads", lambda: 8)
+    task = executor.Task("r0", str(tmp_path / "no_capture"), "3dgs", "smoke", (), str(tmp_path / "run"))
+    outcomes = list(executor.run_local([task], jobs=2, mode=numerics.active()))
+    assert not outcomes[0].ok and "transforms.json" in outcomes[0].error  # the task ran, and failed cleanly
+    assert seen == [(2, "4", numerics.active())]
+    assert numerics.ENV_THREADS not in os.environ  # this process's settings are restored
+    monkeypatch.setenv(numerics.ENV_THREADS, "3")  # a user's own setting stands
+    list(executor.run_local([task], jobs=2, mode=numerics.active()))
+    assert seen[-1][1] == "3"

@@ -4,6 +4,7 @@ reported (its folder holds FAILED.json and the traceback) and never stops the ot
 
 from __future__ import annotations
 
+import os
 import time
 from collections.abc import Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -55,11 +56,33 @@ def run_local(tasks: list[Task], jobs: int = 1, mode: str | None = None) -> Iter
             yield execute(task)
         return
     import multiprocessing
+    import sys
 
-    with numerics.for_children(mode), ProcessPoolExecutor(max_workers=jobs,
-                                                          mp_context=multiprocessing.get_context("spawn")) as pool:
-        for future in as_completed([pool.submit(execute, t) for t in tasks]):
-            yield future.result()
+    cores = numerics.kernel_threads()
+    warning = oversubscription(jobs, cores, mode)
+    if warning:
+        print(f"warning: {warning}", file=sys.stderr)
+    with numerics.for_children(mode):
+        # Each worker's compiled kernels get their share of the cores (their results do not
+        # depend on it); a user's own LHGS_THREADS stands.
+        os.environ.setdefault(numerics.ENV_THREADS, str(max(1, cores // jobs)))
+        with ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
+            for future in as_completed([pool.submit(execute, t) for t in tasks]):
+                yield future.result()
+
+
+def oversubscription(jobs: int, cores: int, mode: str) -> str | None:
+    """What to tell a user whose ``jobs`` workers need more threads than ``cores``: in the
+    reproducible mode each run holds torch's fixed threads (numerics.TORCH_THREADS), and threads
+    that outnumber the cores wait on each other in every parallel region (measured on two cores:
+    a cpu run at 1 step/s with --jobs 2, 10 steps/s with --jobs 1)."""
+    from lhgs import numerics
+
+    needed = jobs * (numerics.TORCH_THREADS if mode == "reproducible" else 1)
+    if needed <= cores:
+        return None
+    return (f"--jobs {jobs} runs {needed} torch threads on {cores} cores; they will wait on each other "
+            f"(about ten times slower): use --jobs {max(1, cores // numerics.TORCH_THREADS)} here")
 
 
 def run_ray(tasks: list[Task], address: str | None = None, cpus_per_run: int = 1, max_retries: int = 2,
