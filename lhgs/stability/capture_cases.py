@@ -1,8 +1,8 @@
 """Stiff captures and optimization settings, trained end to end on a tiny synthesized room
 (48x36, 12 frames, 100 steps) through ``lhgs.train.run.run``, the path every run takes:
 exposure gains of 0.05 and 20, saturated and black frames, ten times the default drift, priors
-with zero, negative or huge values, a learning rate 1000 times the default, every Gaussian pruned,
-and a test view that sees nothing."""
+with zero, negative or huge values, typical inverse-depth priors through 3DGS's resets, a learning
+rate 1000 times the default, every Gaussian pruned, and a test view that sees nothing."""
 
 from __future__ import annotations
 
@@ -23,10 +23,15 @@ from lhgs.stability.case import Case, Observation
 # 100 steps with the smoke profile's clock would refine every step and reset opacities every 10:
 # refining every 10 steps under a cap, without resets, trains the tiny room to ~15 dB, where
 # black renders score ~7 dB, so a case that trains nothing shows.
-BASE = ["steps=100", "init.target_points=3000", "strategy.refine_every=1500", "strategy.reset_every=1000000",
+INIT_POINTS = 3000
+BASE = ["steps=100", f"init.target_points={INIT_POINTS}", "strategy.refine_every=1500", "strategy.reset_every=1000000",
         "strategy.max_gaussians=8000", "eval.ttr_steps=2", "eval.curve_every=15000"]
 TRAINED_DB = 10.0  # above black renders (~7 dB on this room)
 # Every learning rate of the Gaussians x 1000.
+# Refinement and two opacity resets back on, over 300 steps so that a run recovers from them: the
+# reset, then the size prune against the scene scale, is what once pruned all but 20 of 75k
+# Gaussians at typical inverse priors (docs/decisions.md, "Scene scale and the prune floor").
+RESETS = ["steps=300", "strategy.refine_every=500", "strategy.reset_every=6000"]
 LR_1000 = ["optim.means_lr=0.16", "optim.means_lr_final=0.0016", "optim.scales_lr=5.0", "optim.quats_lr=1.0",
            "optim.opacities_lr=50.0", "optim.sh0_lr=2.5", "optim.shN_lr=0.125"]
 
@@ -38,12 +43,13 @@ class Rooms:
         self.root = Path(tempfile.mkdtemp(prefix="lhgs_stability_"))
         self._made: dict[str, Path] = {}
 
-    def capture(self, name: str, drift_factor: float = 1.0) -> Path:
+    def capture(self, name: str, drift_factor: float = 1.0, level: str = "good", space: str = "depth") -> Path:
         if name not in self._made:
             from lhgs.synth import SynthConfig, generate
             from lhgs.synth.phone.prior_levels import with_prior_level
 
-            cfg = dataclasses.replace(with_prior_level(SynthConfig(), "good"), width=48, height=36, frames=12, spp=1)
+            cfg = dataclasses.replace(with_prior_level(SynthConfig(), level), width=48, height=36, frames=12, spp=1)
+            cfg = dataclasses.replace(cfg, depth_prior=dataclasses.replace(cfg.depth_prior, space=space))
             cfg = dataclasses.replace(cfg, drift=dataclasses.replace(
                 cfg.drift, translation_m_per_s=cfg.drift.translation_m_per_s * drift_factor,
                 rotation_deg_per_s=cfg.drift.rotation_deg_per_s * drift_factor))
@@ -98,6 +104,9 @@ def cases(rooms: Rooms) -> list[Case]:
 
         return Case(name, module, expected, "test PSNR (dB)", check)
 
+    def typical_inverse() -> Path:
+        return rooms.capture("typical_inverse", level="typical", space="inverse")
+
     def gains() -> Path:
         cap = rooms.copy("gains")
         ids = Capture.load(cap).train_indices
@@ -142,6 +151,13 @@ def cases(rooms: Rooms) -> list[Case]:
         Case("an infinite learning rate", "config", "rejected on load, naming the key", "-", _infinite_lr),
         Case("a learning rate of 1e30 on the scales", "training", "the NaN guard stops the run naming step and tensor",
              "step stopped at", lambda: _lr_guard(rooms)),
+        run_case("typical inverse priors through 3DGS's resets, camera scene scale", "strategy",
+                 "a defined outcome: the floor keeps a tenth of the initial set where the size prune against the "
+                 "cameras' 0.24 m would take every Gaussian, and the run says so (its renders are black)",
+                 typical_inverse, method="3dgs", extra=RESETS, judge=_floored),
+        run_case("typical inverse priors through 3DGS's resets, points scene scale", "strategy",
+                 "no collapse: the prune never reaches its floor, over half the initial points stay, a trained run",
+                 typical_inverse, method="3dgs", extra=RESETS + ["scene_scale_rule=points"], judge=_not_collapsed),
         run_case("a prune that would take every Gaussian", "strategy",
                  "the floor keeps a tenth of the initial set, and the run says so (prune_floor_hits)",
                  lambda: rooms.capture("base"), method="3dgs",
@@ -189,6 +205,14 @@ def _all_pruned(results: dict) -> Observation:
           and math.isfinite(results.get("psnr", math.nan)))
     return Observation(f"all_pruned {results.get('all_pruned')}, {results.get('n_gaussians')} Gaussians, "
                        f"psnr {results.get('psnr'):.2f} (black renders)", results.get("psnr"), ok)
+
+
+def _not_collapsed(results: dict) -> Observation:
+    n, hits, resets = results.get("n_gaussians") or 0, results.get("prune_floor_hits"), results.get("n_resets") or 0
+    ok = (hits == 0 and n >= 0.5 * INIT_POINTS and resets > 0 and results.get("psnr", 0.0) > TRAINED_DB
+          and math.isfinite(results.get("psnr", math.nan)))
+    return Observation(f"{n} Gaussians after {resets} resets, floor hit {hits} times, psnr {results.get('psnr'):.2f}",
+                       float(n), ok)
 
 
 def _floored(results: dict) -> Observation:
