@@ -170,6 +170,11 @@ def kernel_threads() -> int:
         if not value.isdigit() or int(value) < 1:
             raise NumericsError(f"{ENV_THREADS} = {value!r}: expected a positive integer")
         return int(value)
+    return usable_cores()
+
+
+def usable_cores() -> int:
+    """The cores this process may run on (its affinity mask, else the machine's count)."""
     return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
 
 

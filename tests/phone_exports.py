@@ -12,6 +12,7 @@ import cv2
 import numpy as np
 
 from lhgs.data.capture import Capture
+from lhgs.data.writer import quantize_8bit
 
 # NeRFCapture's depth PNG unit in metres (its `depth_integer_scale`): 0.1 mm.
 DEPTH_UNIT_M = 1e-4
@@ -23,7 +24,7 @@ def _intrinsics(capture: Capture, i: int) -> dict:
 
 
 def _image_u8(capture: Capture, i: int) -> np.ndarray:
-    return np.clip(np.rint(capture.image(i) * 255.0), 0, 255).astype(np.uint8)[..., ::-1]  # BGR for OpenCV
+    return quantize_8bit(capture.image(i))[..., ::-1]  # BGR for OpenCV
 
 
 def write_nerfcapture(capture: Capture, out: Path, sensor_scale: float = 0.5) -> Path:

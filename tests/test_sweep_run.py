@@ -169,7 +169,7 @@ def test_local_workers_get_their_share_of_the_kernel_threads(monkeypatch, tmp_pa
 
     monkeypatch.setattr(executor, "ProcessPoolExecutor", InProcess)
     monkeypatch.delenv(numerics.ENV_THREADS, raising=False)
-    monkeypatch.setattr(numerics, "kernel_threads", lambda: 8)
+    monkeypatch.setattr(numerics, "usable_cores", lambda: 8)
     task = executor.Task("r0", str(tmp_path / "no_capture"), "3dgs", "smoke", (), str(tmp_path / "run"))
     outcomes = list(executor.run_local([task], jobs=2, mode=numerics.active()))
     assert not outcomes[0].ok and "transforms.json" in outcomes[0].error  # the task ran, and failed cleanly

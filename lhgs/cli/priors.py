@@ -31,9 +31,10 @@ def run(args: argparse.Namespace) -> int:
     request = PriorRequest(args.depth, args.normal, None if args.weights is None else Path(args.weights),
                            args.overwrite, args.device, args.batch_size)
     try:
-        written = add_priors(args.capture, request)
+        request.validate()
     except ValueError as err:
         raise ConfigError("lhgs priors", "arguments", str(err)) from None
+    written = add_priors(args.capture, request)
     for kind, source in written.sources.items():
         print(f"{kind} priors on {written.frames} frames from {source}")
     if not written.sources:

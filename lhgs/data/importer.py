@@ -18,7 +18,7 @@ import numpy as np
 
 from lhgs.data.capture import SENSOR_DEPTH, TRANSFORMS, Capture, Intrinsics
 from lhgs.data.resize import resize
-from lhgs.data.writer import FrameRecord, write_capture
+from lhgs.data.writer import FrameRecord, quantize_8bit, write_capture
 from lhgs.errors import CaptureError
 
 
@@ -50,7 +50,7 @@ def scaled(intr: Intrinsics, size: tuple[int, int] | None) -> Intrinsics:
 
 def _records(capture: Capture, own: list[Intrinsics]) -> Iterator[FrameRecord]:
     for frame, intr in zip(capture.frames, own):
-        image = _to_uint8(capture.image(frame.index))
+        image = quantize_8bit(capture.image(frame.index))
         shape = (intr.width, intr.height)
         # Enlarging averages nothing: linear then; shrinking averages (area), as training reads images.
         enlarge = intr.width > frame.intrinsics.width
@@ -60,11 +60,6 @@ def _records(capture: Capture, own: list[Intrinsics]) -> Iterator[FrameRecord]:
             maps[SENSOR_DEPTH] = sensor
         yield FrameRecord(resize(image, shape, cv2.INTER_LINEAR if enlarge else cv2.INTER_AREA), frame.c2w_gl,
                           frame.split, frame.gt_c2w_gl, maps, frame.exposure, frame.timestamp, intr)
-
-
-def _to_uint8(image: np.ndarray) -> np.ndarray:
-    """[H, W, 3] float sRGB in [0, 1] as 8-bit (exact for an 8-bit source)."""
-    return np.clip(np.rint(image * 255.0), 0, 255).astype(np.uint8)
 
 
 def _resize_map(arr: np.ndarray, shape: tuple[int, int]) -> np.ndarray:

@@ -101,6 +101,12 @@ def write_capture(root: str | Path, intrinsics: Intrinsics, frames: Iterable[Fra
     return path
 
 
+def quantize_8bit(srgb: np.ndarray) -> np.ndarray:
+    """sRGB values in [0, 1] -> uint8 with round-to-nearest (the phone's JPEG/PNG encoder); the
+    inverse of ``Capture.image`` for an 8-bit image, exactly."""
+    return np.round(np.clip(srgb, 0.0, 1.0) * 255.0).astype(np.uint8)
+
+
 def _intrinsic_keys(intr: Intrinsics) -> dict[str, Any]:
     return {"w": intr.width, "h": intr.height, "fl_x": intr.fx, "fl_y": intr.fy, "cx": intr.cx, "cy": intr.cy}
 

@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from lhgs.data.writer import quantize_8bit
 from lhgs.errors import LhgsError
 
 CONFIG = "config.json"
@@ -70,8 +71,7 @@ class DepthAnything:
             yield from self._batch(batch, torch)
 
     def _batch(self, images: list[np.ndarray], torch) -> list[np.ndarray]:
-        inputs = self.processor(images=[np.clip(im * 255.0, 0, 255).astype(np.uint8) for im in images],
-                                return_tensors="pt").to(self.device)
+        inputs = self.processor(images=[quantize_8bit(im) for im in images], return_tensors="pt").to(self.device)
         with torch.inference_mode():
             outputs = self.model(**inputs)
         sizes = [im.shape[:2] for im in images]

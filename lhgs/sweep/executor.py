@@ -58,7 +58,7 @@ def run_local(tasks: list[Task], jobs: int = 1, mode: str | None = None) -> Iter
     import multiprocessing
     import sys
 
-    cores = numerics.kernel_threads()
+    cores = numerics.usable_cores()
     warning = oversubscription(jobs, cores, mode)
     if warning:
         print(f"warning: {warning}", file=sys.stderr)

@@ -20,11 +20,6 @@ def srgb_to_linear(srgb: np.ndarray) -> np.ndarray:
     return np.where(x <= 0.04045, x / 12.92, np.power((x + 0.055) / 1.055, 2.4)).astype(np.float32)
 
 
-def quantize_8bit(srgb: np.ndarray) -> np.ndarray:
-    """sRGB values in [0, 1] -> uint8 with round-to-nearest (the phone's JPEG/PNG encoder)."""
-    return np.round(np.clip(srgb, 0.0, 1.0) * 255.0).astype(np.uint8)
-
-
 def luminance(linear_rgb: np.ndarray) -> np.ndarray:
     """Linear RGB [..., 3] -> relative luminance [...]."""
     return linear_rgb @ LUMA_WEIGHTS

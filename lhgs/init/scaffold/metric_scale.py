@@ -127,14 +127,13 @@ def estimate_metric_scale(views: list[FrameView], align_cfg: GlobalAlignmentConf
     low, high = grid[max(best - 1, 0)], grid[min(best + 1, grid.size - 1)]
     log_s = _golden_section(profile, low, high, cfg.refine_steps)
     log_s = min([log_s, grid[best]], key=profile)  # the refinement never ends worse than the grid
-    found, value = solved[log_s]
+    value = solved[log_s][1]
     flat = [v for v, (_, inconsistency) in solved.items() if inconsistency - value < cfg.min_gain]
     interval = float(np.exp(min(flat))), float(np.exp(max(flat)))
     if metric_priors and profile(0.0) - value < cfg.min_gain:
-        # metric priors the parallax cannot improve on: their scale stands
-        return MetricScale(1.0, align_frames(views, align_cfg), profile(0.0), int(pairs.sum()), interval)
-    # On the alignment's own samples the search's solution at the found scale is the alignment.
-    alignment = found if search_cfg == align_cfg else align_frames(views, align_cfg, float(np.exp(log_s)))
+        log_s, value = 0.0, profile(0.0)  # metric priors the parallax cannot improve on: their scale stands
+    # On the alignment's own samples the search's solution at a scale is the alignment.
+    alignment = solved[log_s][0] if search_cfg == align_cfg else align_frames(views, align_cfg, float(np.exp(log_s)))
     return MetricScale(float(np.exp(log_s)), alignment, value, int(pairs.sum()), interval)
 
 

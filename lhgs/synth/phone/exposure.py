@@ -13,8 +13,9 @@ import math
 
 import numpy as np
 
+from lhgs.data.writer import quantize_8bit
 from lhgs.synth.config import ExposureConfig
-from lhgs.synth.srgb import linear_to_srgb, luminance, quantize_8bit
+from lhgs.synth.srgb import linear_to_srgb, luminance
 
 
 def metered_luminance(radiance: np.ndarray) -> float:
