@@ -8,6 +8,8 @@ fixed level, x86-64-v3 (AVX2 + FMA) on x86 and the architecture's baseline elsew
 - torch's kernel dispatch (``ATEN_CPU_CAPABILITY``), oneDNN's and MKL's instruction sets
   (MKL also in its conditional-reproducibility mode), numba's target CPU, NumPy's and
   OpenCV's run-time dispatch, and OpenBLAS's kernel choice where the host has not set one;
+- MKL's vendor check, which comes before all its other choices: every x86 CPU runs MKL's Intel
+  code (``lhgs.numerics_mkl``, a library the CLI and the test session start with);
 - torch's own ops run at a fixed thread count (``TORCH_THREADS``): their reductions split
   work by thread count. The compiled kernels and the numba kernels give the same bits at any
   thread count, so they use every usable core (or ``LHGS_THREADS``).
@@ -104,9 +106,15 @@ def mode_of_argv(argv: list[str]) -> str | None:
 def for_children(mode: str) -> Iterator[None]:
     """Within the block, processes started from this one compute in ``mode`` (their ``import lhgs``
     pins it); this process's own libraries keep the mode they started in."""
+    from lhgs import numerics_mkl
+
     saved = dict(os.environ)
     _drop_pins()
     os.environ[ENV_MODE] = mode
+    if mode == "native":  # MKL's own vendor dispatch, as at every other layer
+        os.environ["LD_PRELOAD"] = numerics_mkl.preload_without(os.environ.get("LD_PRELOAD", ""))
+        if not os.environ["LD_PRELOAD"]:
+            del os.environ["LD_PRELOAD"]
     try:
         yield
     finally:
@@ -202,12 +210,16 @@ def check(mode: str) -> None:
     """Raise unless this process computes in ``mode`` (torch imported before the pins, say)."""
     import torch
 
+    from lhgs import numerics_mkl
+
     if active() != mode:
         raise NumericsError(f"numerics = {mode!r}, but this process computes in {active()!r}: start it with "
                             f"{ENV_MODE}={mode} (the CLI does so for `--set numerics={mode}`)")
     if mode == "reproducible" and isa_level() == "x86-64-v3" and not {"avx2", "fma"} <= cpu_flags():
         raise NumericsError(f"this CPU ({cpu_model()}) lacks AVX2 or FMA, below the reproducible level x86-64-v3: "
                             f"use numerics = 'native' (its numbers hold on this machine only)")
+    if mode == "reproducible" and (mkl := numerics_mkl.problem()):
+        raise NumericsError(mkl)
     if mode == "reproducible":
         want = _pins(isa_level(), set()).get("ATEN_CPU_CAPABILITY", "default").upper()
         got = torch.backends.cpu.get_cpu_capability().upper()
@@ -221,6 +233,13 @@ def cpu_model() -> str:
         if line.startswith(("model name", "Model", "Hardware")):
             return line.split(":", 1)[1].strip()
     return platform.processor() or platform.machine()
+
+
+def cpu_vendor() -> str | None:
+    for line in _cpuinfo():
+        if line.startswith("vendor_id"):
+            return line.split(":", 1)[1].strip()
+    return None
 
 
 def cpu_flags() -> set[str]:
@@ -256,6 +275,8 @@ def describe() -> dict[str, Any]:
     import numba
     import torch
 
+    from lhgs import numerics_mkl
+
     flags = cpu_flags()
     return {
         "mode": active(),
@@ -266,6 +287,10 @@ def describe() -> dict[str, Any]:
         "torch_threads": torch.get_num_threads(),
         "kernel_threads": kernel_threads(),
         "cpu_model": cpu_model(),
+        "cpu_vendor": cpu_vendor(),
+        # "intel": MKL runs its Intel code (on an Intel CPU, or any x86 CPU with lhgs.numerics_mkl's
+        # library); "vendor": MKL's own choice for this CPU.
+        "mkl_path": "intel" if numerics_mkl.is_active() or cpu_vendor() == "GenuineIntel" else "vendor",
         "cpu_wider_than_v3": sorted(f for f in _WIDER_X86 if f in flags),
         "cpu_flags_sha": cpu_flags_sha(),
         "openblas_coretype": os.environ.get("OPENBLAS_CORETYPE"),

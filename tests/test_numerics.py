@@ -204,3 +204,13 @@ def test_a_reproducible_run_equals_one_where_avx512_is_hidden(capture, reference
     # NumPy, numba and the kernel, as on an AVX2-only machine.
     hidden = _child_run([QEMU, "-cpu", "Haswell"], capture, tmp_path / "hidden", _child_env(tmp_path), timeout=1800)
     assert hidden == reference_run
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not (X86_V3 and QEMU), reason="needs qemu-user to emulate a CPU of another vendor")
+def test_a_reproducible_run_equals_one_on_an_emulated_cpu_of_another_vendor(capture, reference_run, tmp_path):
+    # MKL picks its code by the CPU's vendor (lhgs.numerics_mkl): an Intel host emulates an AMD
+    # EPYC, any other host an Intel Haswell, both AVX2 + FMA. Without the library they differ.
+    model = "EPYC" if numerics.cpu_vendor() == "GenuineIntel" else "Haswell"
+    other = _child_run([QEMU, "-cpu", model], capture, tmp_path / "other", _child_env(tmp_path), timeout=1800)
+    assert other == reference_run

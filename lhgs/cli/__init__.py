@@ -42,13 +42,16 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from lhgs import numerics
+    """The command ``argv`` (default: this process's own arguments, as the ``lhgs`` script runs it)."""
+    from lhgs import numerics, numerics_mkl
 
     # `--set numerics=native` must reach torch before its first import: select it now, while only
     # argparse is loaded (a process that already computed keeps its mode; the run checks it).
     mode = numerics.mode_of_argv(sys.argv[1:] if argv is None else argv)
     if mode in numerics.MODES and "torch" not in sys.modules:
         numerics.select(mode)
+    if argv is None:  # the process's own command line: it may start again with MKL's one code path
+        numerics_mkl.restart_with_intel_path()
     args = build_parser().parse_args(argv)
     try:
         return int(args._run(args) or 0)

@@ -49,7 +49,7 @@ REL_FLOOR = {"n_gaussians": 0.01}
 LEGACY_NUMERICS = ("platform", "machine", "torch_version", "torch_threads", "cpu_count")
 # The fields a failure shows of each environment; the rest (build names, flag hashes) appear only
 # in the list of fields that differ, where their change is what matters.
-SHOWN = ("mode", "isa", "cpu_model", "torch_threads", "kernel_threads", *LEGACY_NUMERICS)
+SHOWN = ("mode", "isa", "cpu_model", "mkl_path", "torch_threads", "kernel_threads", *LEGACY_NUMERICS)
 
 
 def parse_tol(text: str | None) -> dict[str, float]:

@@ -90,7 +90,7 @@ def run_ray(tasks: list[Task], address: str | None = None, cpus_per_run: int = 1
     """Each task as a Ray task needing ``cpus_per_run`` CPUs; ``address`` None starts a local Ray.
     A task whose worker dies is retried up to ``max_retries`` times (its folder is redone). Workers
     compute in the numerics ``mode`` (default this process's)."""
-    from lhgs import numerics
+    from lhgs import numerics, numerics_mkl
 
     try:
         import ray
@@ -102,6 +102,10 @@ def run_ray(tasks: list[Task], address: str | None = None, cpus_per_run: int = 1
     if started:
         ray.init(address=address, include_dashboard=False, log_to_driver=False)
     env = {numerics.ENV_MODE: mode or numerics.active()}
+    if env[numerics.ENV_MODE] == "reproducible" and numerics.isa_level() == "x86-64-v3":
+        # MKL's one code path (lhgs.numerics_mkl), at this host's path of the library: a node
+        # without it there is refused the mode by the run's check, which names the fix.
+        env["LD_PRELOAD"] = str(numerics_mkl.library())
     remote = ray.remote(num_cpus=cpus_per_run, max_retries=max_retries, runtime_env={"env_vars": env})(execute)
     pending = {remote.remote(t): t for t in tasks}
     try:
