@@ -9,9 +9,16 @@ from pathlib import Path
 import pytest
 
 import lhgs  # noqa: F401  (first: the numerics pins, before torch is imported)
+from lhgs import numerics_mkl
 from render_report import RenderReport
 
 _REPORT = RenderReport()
+
+
+def pytest_configure(config):
+    # MKL's code path is fixed when the process starts: the session starts again with it, before
+    # any benchmark imports torch.
+    numerics_mkl.restart_pytest(config)
 
 
 @pytest.fixture(scope="session")

@@ -120,6 +120,17 @@ def restart_with_intel_path() -> None:
     os.execve(sys.executable, sys.orig_argv, env)
 
 
+def restart_pytest(config) -> None:
+    """``restart_with_intel_path`` from a pytest session's ``pytest_configure(config)``, after
+    handing back the terminal that pytest's output capture holds (the new process writes to it)."""
+    if not restart_needed():
+        return
+    capture = config.pluginmanager.getplugin("capturemanager")
+    if capture is not None:
+        capture.stop_global_capturing()
+    restart_with_intel_path()
+
+
 def problem() -> str | None:
     """Why this process's MKL may not run its Intel code, or None when it does (or need not)."""
     if not applies() or is_active():

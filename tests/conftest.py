@@ -6,10 +6,6 @@ from lhgs import numerics_mkl
 
 
 def pytest_configure(config):
-    # MKL's code path is fixed when the process starts (lhgs.numerics_mkl): the session starts
-    # again with it before any test imports torch, on the terminal pytest's capture has borrowed.
-    if numerics_mkl.restart_needed():
-        capture = config.pluginmanager.getplugin("capturemanager")
-        if capture is not None:
-            capture.stop_global_capturing()
-        numerics_mkl.restart_with_intel_path()
+    # MKL's code path is fixed when the process starts: the session starts again with it, before
+    # any test imports torch.
+    numerics_mkl.restart_pytest(config)
