@@ -55,10 +55,12 @@ class IntelPathError(LhgsError):
 
 
 def applies() -> bool:
-    """Whether this process's mode pins MKL's code path: reproducible, on x86."""
+    """Whether this process's mode pins MKL's code path: reproducible, on x86 Linux, whose loader
+    reads ``LD_PRELOAD`` (elsewhere MKL keeps its own vendor dispatch: docs/decisions.md)."""
     from lhgs import numerics
 
-    return numerics.active() == "reproducible" and numerics.isa_level() == "x86-64-v3"
+    return (numerics.active() == "reproducible" and numerics.isa_level() == "x86-64-v3"
+            and sys.platform.startswith("linux"))
 
 
 def is_active() -> bool:
