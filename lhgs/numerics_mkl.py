@@ -110,6 +110,8 @@ def restart_needed() -> bool:
 def restart_with_intel_path() -> None:
     """Start this process again with the library preloaded, when ``restart_needed``; returns only
     when no restart is needed (or possible: ``lhgs.numerics.check`` then says why)."""
+    if is_active():  # the restart took: its marker is not the children's (they inherit the library)
+        os.environ.pop(ENV_RESTARTED, None)
     if not restart_needed():
         return
     try:
@@ -125,11 +127,10 @@ def restart_with_intel_path() -> None:
 def restart_pytest(config) -> None:
     """``restart_with_intel_path`` from a pytest session's ``pytest_configure(config)``, after
     handing back the terminal that pytest's output capture holds (the new process writes to it)."""
-    if not restart_needed():
-        return
-    capture = config.pluginmanager.getplugin("capturemanager")
-    if capture is not None:
-        capture.stop_global_capturing()
+    if restart_needed():
+        capture = config.pluginmanager.getplugin("capturemanager")
+        if capture is not None:
+            capture.stop_global_capturing()
     restart_with_intel_path()
 
 

@@ -54,6 +54,7 @@ def _digest(t: torch.Tensor) -> str:
 @needs_x86
 def test_the_session_runs_mkl_with_the_intel_path_library():
     assert numerics_mkl.is_active()
+    assert numerics_mkl.ENV_RESTARTED not in os.environ  # a restart's marker is not for the children
     assert numerics_mkl.problem() is None
     assert numerics.describe()["mkl_path"] == "intel"
 
@@ -69,9 +70,7 @@ def _python(code: str, env: dict[str, str]) -> subprocess.CompletedProcess:
 
 
 def _env_without_library(**extra: str) -> dict[str, str]:
-    # As a fresh shell would start it: this session's own restart marker left out too.
-    env = {k: v for k, v in os.environ.items() if k != numerics_mkl.ENV_RESTARTED}
-    env = {**env, "PYTHONPATH": str(ROOT), **extra}
+    env = {**os.environ, "PYTHONPATH": str(ROOT), **extra}
     env["LD_PRELOAD"] = numerics_mkl.preload_without(env.get("LD_PRELOAD", ""))
     return env
 
