@@ -111,6 +111,9 @@ def markdown_table(rows: list[dict]) -> str:
 
 
 if __name__ == "__main__":
+    from lhgs import numerics_mkl
+
+    numerics_mkl.restart_with_intel_path()  # as the CLI does: MKL's one code path on every CPU
     parser = argparse.ArgumentParser(description="Quality figures of the initializations on the five synthetic rooms.")
     parser.add_argument("inits", nargs="*", metavar="INIT", help=f"default: all of {', '.join(INIT_NAMES)}")
     parser.add_argument("--ideal", action="store_true", help="exact priors, no drift")
