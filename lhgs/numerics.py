@@ -218,9 +218,9 @@ def check(mode: str) -> None:
     if mode == "reproducible" and isa_level() == "x86-64-v3" and not {"avx2", "fma"} <= cpu_flags():
         raise NumericsError(f"this CPU ({cpu_model()}) lacks AVX2 or FMA, below the reproducible level x86-64-v3: "
                             f"use numerics = 'native' (its numbers hold on this machine only)")
-    if mode == "reproducible" and (mkl := numerics_mkl.problem()):
-        raise NumericsError(mkl)
     if mode == "reproducible":
+        if mkl := numerics_mkl.problem():
+            raise NumericsError(mkl)
         want = _pins(isa_level(), set()).get("ATEN_CPU_CAPABILITY", "default").upper()
         got = torch.backends.cpu.get_cpu_capability().upper()
         if got != want and not (want == "DEFAULT" and got in ("DEFAULT", "NO AVX")):
@@ -229,29 +229,29 @@ def check(mode: str) -> None:
 
 
 def cpu_model() -> str:
-    for line in _cpuinfo():
-        if line.startswith(("model name", "Model", "Hardware")):
-            return line.split(":", 1)[1].strip()
-    return platform.processor() or platform.machine()
+    return _cpuinfo_field("model name", "Model", "Hardware") or platform.processor() or platform.machine()
 
 
 def cpu_vendor() -> str | None:
-    for line in _cpuinfo():
-        if line.startswith("vendor_id"):
-            return line.split(":", 1)[1].strip()
-    return None
+    return _cpuinfo_field("vendor_id")
 
 
 def cpu_flags() -> set[str]:
-    for line in _cpuinfo():
-        if line.startswith(("flags", "Features")):
-            return set(line.split(":", 1)[1].split())
-    return set()
+    return set((_cpuinfo_field("flags", "Features") or "").split())
 
 
 def cpu_flags_sha() -> str:
     """Hash of this CPU's model and flags: the instruction set a native build targets."""
     return hashlib.sha256((cpu_model() + " ".join(sorted(cpu_flags()))).encode()).hexdigest()[:10]
+
+
+def _cpuinfo_field(*keys: str) -> str | None:
+    """The value of the first line of /proc/cpuinfo that starts with one of ``keys`` (x86 and Arm
+    name their fields differently), or None."""
+    for line in _cpuinfo():
+        if line.startswith(keys):
+            return line.split(":", 1)[1].strip()
+    return None
 
 
 def _cpuinfo() -> list[str]:
@@ -277,7 +277,7 @@ def describe() -> dict[str, Any]:
 
     from lhgs import numerics_mkl
 
-    flags = cpu_flags()
+    flags, vendor = cpu_flags(), cpu_vendor()
     return {
         "mode": active(),
         "isa": isa_level() if active() == "reproducible" else "native",
@@ -287,10 +287,10 @@ def describe() -> dict[str, Any]:
         "torch_threads": torch.get_num_threads(),
         "kernel_threads": kernel_threads(),
         "cpu_model": cpu_model(),
-        "cpu_vendor": cpu_vendor(),
+        "cpu_vendor": vendor,
         # "intel": MKL runs its Intel code (on an Intel CPU, or any x86 CPU with lhgs.numerics_mkl's
         # library); "vendor": MKL's own choice for this CPU.
-        "mkl_path": "intel" if numerics_mkl.is_active() or cpu_vendor() == "GenuineIntel" else "vendor",
+        "mkl_path": "intel" if numerics_mkl.is_active() or vendor == "GenuineIntel" else "vendor",
         "cpu_wider_than_v3": sorted(f for f in _WIDER_X86 if f in flags),
         "cpu_flags_sha": cpu_flags_sha(),
         "openblas_coretype": os.environ.get("OPENBLAS_CORETYPE"),

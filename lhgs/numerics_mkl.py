@@ -54,12 +54,12 @@ class IntelPathError(LhgsError):
     """The library that sends MKL down its Intel code paths cannot be built."""
 
 
-def applies() -> bool:
-    """Whether this process's mode pins MKL's code path: reproducible, on x86 Linux, whose loader
-    reads ``LD_PRELOAD`` (elsewhere MKL keeps its own vendor dispatch: docs/decisions.md)."""
+def applies(mode: str | None = None) -> bool:
+    """Whether ``mode`` (default: this process's) pins MKL's code path: reproducible, on x86 Linux,
+    whose loader reads ``LD_PRELOAD`` (elsewhere MKL keeps its own vendor dispatch: docs/decisions.md)."""
     from lhgs import numerics
 
-    return (numerics.active() == "reproducible" and numerics.isa_level() == "x86-64-v3"
+    return ((mode or numerics.active()) == "reproducible" and numerics.isa_level() == "x86-64-v3"
             and sys.platform.startswith("linux"))
 
 

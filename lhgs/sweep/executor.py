@@ -102,7 +102,7 @@ def run_ray(tasks: list[Task], address: str | None = None, cpus_per_run: int = 1
     if started:
         ray.init(address=address, include_dashboard=False, log_to_driver=False)
     env = {numerics.ENV_MODE: mode or numerics.active()}
-    if env[numerics.ENV_MODE] == "reproducible" and numerics.isa_level() == "x86-64-v3":
+    if numerics_mkl.applies(env[numerics.ENV_MODE]):
         # MKL's one code path (lhgs.numerics_mkl), at this host's path of the library: a node
         # without it there is refused the mode by the run's check, which names the fix.
         env["LD_PRELOAD"] = str(numerics_mkl.library())
