@@ -18,7 +18,7 @@ import lhgs  # noqa: F401  (first: the numerics pins)
 OVERRIDES = ["steps=20", "init.target_points=3000", "backend.name=cpu", "eval.ttr_steps=3",
              "strategy.refine_every=3000", "strategy.reset_every=30000"]
 # Every result must be equal bit for bit between two runs but these: times, memory, the cache.
-NOT_COMPARED = ("train_s", "init_s", "eval_s", "ttr_s", "stage_s", "peak_mem_mb", "init_cache_hit")
+NOT_COMPARED = ("train_s", "init_s", "compile_s", "eval_s", "ttr_s", "stage_s", "peak_mem_mb", "init_cache_hit")
 
 
 def short_run(capture: str | Path, out: str | Path, overrides: tuple[str, ...] = ()) -> dict:

@@ -80,7 +80,7 @@ def evaluate(capture: Capture, eval_cfg: EvalConfig, total_steps: int, trained: 
     eval_s = curve_s + time.perf_counter() - start
     out.update({
         "steps": trained.steps_done, "n_gaussians": len(model), "train_s": trained.train_s, "init_s": trained.init_s,
-        "init_cache_hit": trained.init_cache_hit, "eval_s": eval_s, "ttr_s": ttr_s,
+        "init_cache_hit": trained.init_cache_hit, "compile_s": trained.compile_s, "eval_s": eval_s, "ttr_s": ttr_s,
         "ttr_final_loss": ttr_loss[-1] if ttr_loss else None,
         "peak_mem_mb": peak_mb(),
         "all_pruned": len(model) == 0,

@@ -23,6 +23,7 @@ class Trained:
     train_s: float = 0.0  # wall-clock seconds of training, evaluation excluded
     init_s: float = 0.0  # seconds the init took, or the cache read on a hit
     init_cache_hit: bool = False
+    compile_s: float = 0.0  # seconds compiling or loading the renderer's kernels, before the clock
     steps_done: int = 0
     stage_s: dict[str, float] = field(default_factory=dict)  # seconds per step stage, summed over the run
     strategy_state: dict[str, Any] = field(default_factory=dict)

@@ -29,6 +29,7 @@ from lhgs.init.cache import load_or_run
 from lhgs.init.gaussians import init_gaussians
 from lhgs.model.base import Model
 from lhgs.render.validation import RenderInputError
+from lhgs.render.warmup import compile_kernels
 from lhgs.train.config import Modules, TrainConfig, build_modules
 from lhgs.train.guard import check_finite
 from lhgs.train.progress import Progress
@@ -75,6 +76,7 @@ def train(capture: Capture, cfg: TrainConfig, on_curve: CurveHook | None = None,
                       stage_s=watch.seconds, strategy_state=state)
     cams = train_views.cameras
     order = torch.empty(0, dtype=torch.long)
+    trained.compile_s = compile_kernels(modules.backend)  # a one-time cost of the machine, not of the run
     train_s, tick = 0.0, time.perf_counter()
     for step in range(cfg.steps):
         watch.restart()
