@@ -17,6 +17,7 @@ figure; a full ``cpu`` run's ``results.json`` (``stage_s``) has them amortised.
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 
 import pytest
 
@@ -37,13 +38,18 @@ STEPS = 40
 NO_REFINE = ("refine_start", "refine_stop", "reset_every")
 
 
+def bench_capture(folder: Path) -> Capture:
+    """The built-in playroom at 160x120, 48 frames, generated under ``folder``."""
+    return Capture.load(generate("playroom", folder, dataclasses.replace(SynthConfig(), frames=48)))
+
+
 @pytest.fixture(scope="module")
 def capture(tmp_path_factory):
-    root = generate("playroom", tmp_path_factory.mktemp("bench_train"), dataclasses.replace(SynthConfig(), frames=48))
-    return Capture.load(root)
+    return bench_capture(tmp_path_factory.mktemp("bench_train"))
 
 
-def _config(method: str, backend: str, steps: int, extra: tuple[str, ...] = ()):
+def step_config(method: str, backend: str, steps: int, extra: tuple[str, ...] = ()):
+    """``method``'s ``cpu`` profile on ``N_GAUSSIANS`` Gaussians for ``steps`` steps, no refine events."""
     return load_train_config(method, "cpu", [
         f"steps={steps}", f"init.target_points={N_GAUSSIANS}", f"strategy.max_gaussians={N_GAUSSIANS}",
         f"backend.name=\"{backend}\"", "log_every=1000000", *(f"strategy.{k}=30000" for k in NO_REFINE), *extra,
@@ -57,7 +63,7 @@ VARIANTS = {"": (), "sh0": ("optim.sh_degree_interval=1000000",)}
 
 @pytest.mark.parametrize("method,variant", [("3dgs", ""), ("lighthousegs", ""), ("3dgs", "sh0")])
 def test_full_step_cpu(benchmark, capture, method, variant):
-    cfg = _config(method, "cpu", STEPS, VARIANTS[variant])
+    cfg = step_config(method, "cpu", STEPS, VARIANTS[variant])
     trained = benchmark.pedantic(lambda: train(capture, cfg), rounds=3, iterations=1)
     benchmark.extra_info.update({f"{k}_ms_per_step": 1000 * v / STEPS for k, v in trained.stage_s.items()})
     benchmark.extra_info["ms_per_step"] = 1000 * trained.train_s / STEPS
@@ -66,7 +72,7 @@ def test_full_step_cpu(benchmark, capture, method, variant):
 
 def test_full_step_torch(benchmark, capture):
     steps = 3  # the torch twin takes seconds per step at 50k
-    cfg = _config("3dgs", "torch", steps)
+    cfg = step_config("3dgs", "torch", steps)
     trained = benchmark.pedantic(lambda: train(capture, cfg), rounds=1, iterations=1)
     benchmark.extra_info["ms_per_step"] = 1000 * trained.train_s / steps
     benchmark.extra_info["n_gaussians"] = len(trained.model)
@@ -76,7 +82,7 @@ def test_full_step_torch(benchmark, capture):
 def test_renderer_fwd_bwd(benchmark, capture, channels):
     """The renderer alone on the same Gaussians (fused SH, raster, backward of a sum): colour only,
     or with the expected depth and camera normals that LighthouseGS's terms read."""
-    cfg = _config("3dgs" if channels == "rgb" else "lighthousegs", "cpu", 1)
+    cfg = step_config("3dgs" if channels == "rgb" else "lighthousegs", "cpu", 1)
     modules = build_modules(cfg)
     needs = needs_of(modules)
     scene = load_scene(capture, 160, needs)

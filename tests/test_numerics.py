@@ -102,6 +102,15 @@ def test_native_and_reproducible_builds_have_their_own_names():
     assert "-march=native" in cpu_extension.compile_flags("native")
 
 
+def test_each_checkout_of_the_sources_builds_in_its_own_folder(monkeypatch, tmp_path):
+    here = cpu_extension.build_folder("reproducible")
+    assert here.name.startswith(cpu_extension.build_name("reproducible"))
+    assert cpu_extension.build_folder("reproducible") == here  # stable, so a checkout reuses its build
+    monkeypatch.setattr(cpu_extension, "CSRC", tmp_path / "other_checkout" / "csrc")
+    other = cpu_extension.build_folder("reproducible")
+    assert other != here and other.parent == here.parent
+
+
 def test_a_lock_left_by_a_killed_build_does_not_block_the_next(tmp_path):
     from torch.utils.file_baton import FileBaton
 

@@ -5,7 +5,8 @@ level, x86-64-v3 (AVX2 + FMA) on x86 and the baseline elsewhere, so every CPU of
 the same instructions; its build name carries the level and the compiler version. In the native
 mode it is compiled with ``-march=native`` and its name carries a hash of this CPU's model and
 flags, so a cache shared between machines keeps one build per CPU kind.
-The build directory is ``$TORCH_EXTENSIONS_DIR`` when set, else ``~/.cache/lhgs``.
+The build directory is ``$TORCH_EXTENSIONS_DIR`` when set, else ``~/.cache/lhgs``; each checkout
+of the sources builds in its own folder there (``build_folder``).
 
 torch's builder marks a build in progress with a ``lock`` file that a killed build leaves behind,
 and every later load then waits on it forever. Builds here are serialised by an OS file lock
@@ -18,6 +19,7 @@ from __future__ import annotations
 import contextlib
 import fcntl
 import functools
+import hashlib
 import os
 import re
 import shutil
@@ -88,6 +90,16 @@ def build_dir() -> Path:
     return path
 
 
+def build_folder(mode: str | None = None) -> Path:
+    """The folder of this checkout's build: the build's name and a hash of the source folder's path.
+
+    torch's ninja file names the sources by path, so two checkouts sharing one folder (a sweep
+    run from a worktree at a fixed commit beside the working copy) rebuilt it at every switch,
+    two to three minutes each."""
+    checkout = hashlib.sha256(str(CSRC.resolve()).encode()).hexdigest()[:8]
+    return build_dir() / f"{build_name(mode)}_{checkout}"
+
+
 @functools.cache
 def load() -> ModuleType:
     """The compiled module of this process's numerics mode (``rasterize_fwd/bwd``, ``project_fwd/bwd``,
@@ -96,7 +108,7 @@ def load() -> ModuleType:
     from torch.utils.cpp_extension import load as load_extension
 
     name = build_name()
-    directory = build_dir() / name
+    directory = build_folder()
     directory.mkdir(exist_ok=True)
     with build_guard(directory):
         module = load_extension(
