@@ -199,6 +199,10 @@ def apply_runtime() -> None:
     torch.set_num_threads(TORCH_THREADS if reproducible else kernels)
     # warn_only: an op with no deterministic CPU kernel warns instead of failing the run.
     torch.use_deterministic_algorithms(reproducible, warn_only=True)
+    # The deterministic switch also fills every new tensor with NaN, a debugging aid for code that
+    # reads memory it never wrote: about 440 fills a LighthouseGS step, 1.8 ms of its 45. Nothing
+    # here reads unwritten memory (the numba kernels' outputs are numpy's empty arrays already).
+    torch.utils.deterministic.fill_uninitialized_memory = False
     numba.set_num_threads(min(kernels, numba.config.NUMBA_NUM_THREADS))
     from lhgs.render.cpu import extension as cpu_extension
 

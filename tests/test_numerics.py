@@ -160,6 +160,7 @@ def test_an_accumulating_index_adds_in_one_order():
     # GeoGaussian's neighbourhood terms differ run to run); the reproducible mode runs it serially.
     numerics.apply_runtime()
     assert torch.are_deterministic_algorithms_enabled() and torch.get_num_threads() == numerics.TORCH_THREADS
+    assert not torch.utils.deterministic.fill_uninitialized_memory  # its NaN fills cost 4 % of a step
     g = torch.Generator().manual_seed(0)
     idx = torch.randint(0, 50, (400_000,), generator=g)
     weights = torch.rand(400_000, 3, generator=g) * 1e3

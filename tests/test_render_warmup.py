@@ -26,8 +26,7 @@ _PROBE = textwrap.dedent("""
     from lhgs.render.cpu import extension
     from lhgs.render.warmup import compile_kernels
     kernels = {"sh_forward": sh_fused._forward, "sh_backward": sh_fused._backward,
-               "normals_forward": normals_fused._forward, "normals_quats": normals_fused._backward_quats,
-               "normals_pose": normals_fused._backward_rotations}
+               "normals_forward": normals_fused._forward, "normals_backward": normals_fused._backward}
     backend = build("backend", {"name": "cpu"})
     compile_kernels(backend)
     warmed = {k: len(d.signatures) for k, d in kernels.items()}

@@ -94,10 +94,19 @@ def _forward(quats, scales, means, rotations, centres, out):
 
 
 @numba.njit(cache=True, parallel=True)
-def _backward_quats(quats, scales, means, rotations, centres, v_out, v_quats):
-    """Fills ``v_quats`` [N, 4] completely."""
+def _backward(quats, scales, means, rotations, centres, v_out, v_quats, partial):
+    """One pass for both gradients. Fills ``v_quats`` [N, 4] completely if it has N rows (else
+    skips them) and ``partial`` [chunks, C, 3, 3] (zeros in) with each chunk's sum over its
+    Gaussians of v_out ⊗ (signed world axis), if it has C cameras (else skips them).
+
+    Each chunk sums into its own slot and the caller adds the slots in chunk order, so the
+    rotations' gradient does not depend on the thread count. One pass instead of one per
+    gradient: the axis and facing sign of each Gaussian are computed once.
+    """
     N, C = means.shape[0], centres.shape[0]
+    want_quats, want_rotations = v_quats.shape[0] == N, partial.shape[1] == C
     for chunk in numba.prange((N + CHUNK - 1) // CHUNK):
+        acc = partial[chunk] if want_rotations else partial[0]
         for n in range(chunk * CHUNK, min(N, (chunk + 1) * CHUNK)):
             w, x, y, z, norm = _unit(quats, n)
             j = _shortest(scales, n)
@@ -110,39 +119,18 @@ def _backward_quats(quats, scales, means, rotations, centres, v_out, v_quats):
                     g0 += rotations[c, i, 0] * v
                     g1 += rotations[c, i, 1] * v
                     g2 += rotations[c, i, 2] * v
-            vw, vx, vy, vz = _column_vjp(w, x, y, z, j, g0, g1, g2)
-            # Through q / |q|: dq = (I - q q^T) dq̂ / |q|.
-            dot = vw * w + vx * x + vy * y + vz * z
-            v_quats[n, 0] = (vw - dot * w) / norm
-            v_quats[n, 1] = (vx - dot * x) / norm
-            v_quats[n, 2] = (vy - dot * y) / norm
-            v_quats[n, 3] = (vz - dot * z) / norm
-
-
-@numba.njit(cache=True, parallel=True)
-def _backward_rotations(quats, scales, means, centres, v_out, v_rotations):
-    """Fills ``v_rotations`` [C, 3, 3]: the sum over Gaussians of v_out ⊗ (signed world axis).
-
-    Each chunk sums into its own slot and the slots are added in chunk order, so the result
-    does not depend on the thread count.
-    """
-    N, C = means.shape[0], centres.shape[0]
-    n_chunks = (N + CHUNK - 1) // CHUNK
-    partial = np.zeros((n_chunks, C, 3, 3), dtype=np.float32)
-    for chunk in numba.prange(n_chunks):
-        acc = partial[chunk]
-        for n in range(chunk * CHUNK, min(N, (chunk + 1) * CHUNK)):
-            a0, a1, a2 = _axis(quats, scales, n)
-            for c in range(C):
-                s = _facing_sign(means, centres, n, c, a0, a1, a2)
-                for i in range(3):
-                    v = s * v_out[c, n, i]
-                    acc[c, i, 0] += v * a0
-                    acc[c, i, 1] += v * a1
-                    acc[c, i, 2] += v * a2
-    v_rotations[:] = 0.0
-    for chunk in range(n_chunks):
-        v_rotations += partial[chunk]
+                    if want_rotations:
+                        acc[c, i, 0] += v * a0
+                        acc[c, i, 1] += v * a1
+                        acc[c, i, 2] += v * a2
+            if want_quats:
+                vw, vx, vy, vz = _column_vjp(w, x, y, z, j, g0, g1, g2)
+                # Through q / |q|: dq = (I - q q^T) dq̂ / |q|.
+                dot = vw * w + vx * x + vy * y + vz * z
+                v_quats[n, 0] = (vw - dot * w) / norm
+                v_quats[n, 1] = (vx - dot * x) / norm
+                v_quats[n, 2] = (vy - dot * y) / norm
+                v_quats[n, 3] = (vz - dot * z) / norm
 
 
 def _arrays(*tensors: Tensor) -> list[np.ndarray]:
@@ -163,17 +151,19 @@ class _CameraNormals(torch.autograd.Function):
         quats, scales, means, viewmats = ctx.saved_tensors
         q, s, m, rotations, centres, v = _arrays(quats, scales, means, viewmats[:, :3, :3], camera_centres(viewmats),
                                                  v_out)
-        v_quats = v_viewmats = None
-        if ctx.needs_input_grad[0]:
-            v_quats = np.empty_like(q)
-            _backward_quats(q, s, m, rotations, centres, v, v_quats)
-            v_quats = torch.from_numpy(v_quats)
+        n, cams = len(m), len(rotations)
+        v_quats = np.empty((n if ctx.needs_input_grad[0] else 0, 4), dtype=np.float32)
+        chunks = (n + CHUNK - 1) // CHUNK
+        partial = np.zeros((chunks, cams, 3, 3) if ctx.needs_input_grad[3] else (1, 0, 3, 3), dtype=np.float32)
+        _backward(q, s, m, rotations, centres, v, v_quats, partial)
+        v_viewmats = None
         if ctx.needs_input_grad[3]:
-            v_rotations = np.empty_like(rotations)
-            _backward_rotations(q, s, m, centres, v, v_rotations)
+            v_rotations = np.zeros_like(rotations)
+            for chunk in range(chunks):
+                v_rotations += partial[chunk]
             v_viewmats = torch.zeros_like(viewmats)
             v_viewmats[:, :3, :3] = torch.from_numpy(v_rotations)
-        return v_quats, None, None, v_viewmats
+        return torch.from_numpy(v_quats) if ctx.needs_input_grad[0] else None, None, None, v_viewmats
 
 
 def camera_normals_fused(
