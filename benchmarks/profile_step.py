@@ -29,6 +29,7 @@ KERNELS = {
 ADAM = ("aten::_fused_adam_", "Optimizer.step#Adam.step", "Optimizer.zero_grad#Adam.zero_grad")
 MATMUL = ("aten::mm", "aten::bmm", "aten::addmm")
 WARM_STEPS = 5  # steps before the profiler records (its wait and warm-up)
+SMALL_OPS = "other ATen ops"
 
 
 class _ProfilerSteps:
@@ -55,28 +56,33 @@ def profile(capture, method: str, steps: int) -> dict:
     with torch.profiler.profile(activities=[torch.profiler.ProfilerActivity.CPU], schedule=schedule) as prof:
         train(capture, cfg, progress=_ProfilerSteps(prof))
     rows: dict[str, float] = defaultdict(float)
-    small_ops, small_calls, profiled_ms = 0.0, 0, 0.0
+    small_calls, profiled_ms = 0, 0.0
     for event in prof.key_averages():
-        ms = event.self_cpu_time_total / 1e3 / active
-        base = event.key.removesuffix("Backward")
-        if event.key.startswith("ProfilerStep"):
-            # The step's own range: its self time is what runs between the recorded ops.
-            profiled_ms = event.cpu_time_total / 1e3 / active
-            rows["Python between the ops (the loop, the modules, the profiler's own cost)"] += ms
-        elif base in KERNELS:
-            rows[f"{KERNELS[base]} {'backward' if base != event.key else 'forward'}"] += ms
-        elif event.key in ADAM:
-            rows["Adam (fused kernel and Python step)"] += ms
-        elif event.key in MATMUL:
-            rows["matrix products (SSIM's band matrices, 4x4 poses)"] += ms
-        elif event.key.startswith("aten::"):
-            small_ops += ms
+        row = _row(event.key)
+        rows[row] += event.self_cpu_time_total / 1e3 / active
+        if row == SMALL_OPS:
             small_calls += event.count
-        else:
-            rows["autograd engine and other ranges"] += ms
-    rows[f"other ATen ops ({small_calls / active:.0f} calls a step)"] = small_ops
+        if event.key.startswith("ProfilerStep"):
+            profiled_ms = event.cpu_time_total / 1e3 / active
+    rows[f"other ATen ops ({small_calls / active:.0f} calls a step)"] = rows.pop(SMALL_OPS, 0.0)
     return {"wall_ms": 1e3 * plain.train_s / steps, "profiled_ms": profiled_ms,
             "stages": {k: 1e3 * v / steps for k, v in plain.stage_s.items()}, "rows": dict(rows)}
+
+
+def _row(key: str) -> str:
+    """The table row of a profiler event's name."""
+    base = key.removesuffix("Backward")
+    if key.startswith("ProfilerStep"):  # the step's own range: its self time runs between the ops
+        return "Python between the ops (the loop, the modules, the profiler's own cost)"
+    if base in KERNELS:
+        return f"{KERNELS[base]} {'backward' if base != key else 'forward'}"
+    if key in ADAM:
+        return "Adam (fused kernel and Python step)"
+    if key in MATMUL:
+        return "matrix products (SSIM's band matrices, 4x4 poses)"
+    if key.startswith("aten::"):
+        return SMALL_OPS
+    return "autograd engine and other ranges"
 
 
 def markdown(method: str, found: dict) -> str:
