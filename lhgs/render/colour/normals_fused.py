@@ -19,6 +19,7 @@ import torch
 from torch import Tensor
 
 from lhgs.render.colour.normals import camera_centres
+from lhgs.render.kernel_inputs import kernel_arrays
 
 # Gaussians per parallel work item.
 CHUNK = 4096
@@ -133,24 +134,20 @@ def _backward(quats, scales, means, rotations, centres, v_out, v_quats, partial)
                 v_quats[n, 3] = (vz - dot * z) / norm
 
 
-def _arrays(*tensors: Tensor) -> list[np.ndarray]:
-    return [t.detach().float().contiguous().numpy() for t in tensors]
-
-
 class _CameraNormals(torch.autograd.Function):
     @staticmethod
     def forward(ctx, quats, scales, means, viewmats):
         rotations, centres = viewmats[:, :3, :3], camera_centres(viewmats)
         out = np.empty((viewmats.shape[0], means.shape[0], 3), dtype=np.float32)
-        _forward(*_arrays(quats, scales, means, rotations, centres), out)
+        _forward(*kernel_arrays(quats, scales, means, rotations, centres), out)
         ctx.save_for_backward(quats, scales, means, viewmats)
         return torch.from_numpy(out)
 
     @staticmethod
     def backward(ctx, v_out):
         quats, scales, means, viewmats = ctx.saved_tensors
-        q, s, m, rotations, centres, v = _arrays(quats, scales, means, viewmats[:, :3, :3], camera_centres(viewmats),
-                                                 v_out)
+        q, s, m, rotations, centres, v = kernel_arrays(quats, scales, means, viewmats[:, :3, :3],
+                                                       camera_centres(viewmats), v_out)
         n, cams = len(m), len(rotations)
         v_quats = np.empty((n if ctx.needs_input_grad[0] else 0, 4), dtype=np.float32)
         chunks = (n + CHUNK - 1) // CHUNK

@@ -16,6 +16,7 @@ import torch
 from torch import Tensor
 
 from lhgs.render.colour.sh import _C0, _C1, _C2, _C3
+from lhgs.render.kernel_inputs import kernel_arrays
 
 # float32 constants keep the arithmetic in float32, as the torch form computes it.
 C0, C1 = np.float32(_C0), np.float32(_C1)
@@ -138,7 +139,7 @@ def _backward(sh0, shN, n_bases, means, centres, rgb, v_rgb, v_sh0, v_shN, v_mea
 class _ShColors(torch.autograd.Function):
     @staticmethod
     def forward(ctx, sh0, shN, means, centres, degree):
-        arrays = [t.detach().float().contiguous().numpy() for t in (sh0, shN, means, centres)]
+        arrays = kernel_arrays(sh0, shN, means, centres)
         rgb = np.empty((centres.shape[0], means.shape[0], 3), dtype=np.float32)
         _forward(*arrays[:2], (degree + 1) ** 2, *arrays[2:], rgb)
         out = torch.from_numpy(rgb)
@@ -149,9 +150,9 @@ class _ShColors(torch.autograd.Function):
     @staticmethod
     def backward(ctx, v_rgb):
         sh0, shN, means, centres, rgb = ctx.saved_tensors
-        arrays = [t.detach().float().contiguous().numpy() for t in (sh0, shN, means, centres)]
+        arrays = kernel_arrays(sh0, shN, means, centres)
         v_sh0, v_shN, v_means = (np.empty_like(a) for a in arrays[:3])
-        _backward(*arrays[:2], (ctx.degree + 1) ** 2, *arrays[2:], rgb.numpy(), v_rgb.float().contiguous().numpy(),
+        _backward(*arrays[:2], (ctx.degree + 1) ** 2, *arrays[2:], rgb.numpy(), *kernel_arrays(v_rgb),
                   v_sh0, v_shN, v_means)
         return torch.from_numpy(v_sh0), torch.from_numpy(v_shN), torch.from_numpy(v_means), None, None
 

@@ -15,6 +15,7 @@ from torch import Tensor
 
 from lhgs.render.camera.footprint import Projected
 from lhgs.render.cpu import extension
+from lhgs.render.kernel_inputs import kernel_tensors
 
 DTYPES = (torch.float32, torch.float64)
 
@@ -48,7 +49,7 @@ def project_pinhole_cpu(
 class _ProjectPinholeCPU(torch.autograd.Function):
     @staticmethod
     def forward(ctx, means, quats, scales, opacities, viewmats, Ks, settings):
-        inputs = _contiguous(means.dtype, means, quats, scales, opacities, viewmats, Ks)
+        inputs = kernel_tensors(means, quats, scales, opacities, viewmats, Ks, dtype=means.dtype)
         means2d, conics, depths, radii, opac, comps = extension.load().project_fwd(*inputs, *settings)
         ctx.save_for_backward(*inputs, radii, comps)
         ctx.settings = settings
@@ -58,16 +59,12 @@ class _ProjectPinholeCPU(torch.autograd.Function):
     @staticmethod
     def backward(ctx, v_means2d, v_conics, v_depths, v_radii, v_opacities):
         *inputs, radii, comps = ctx.saved_tensors
-        grads = _contiguous(inputs[0].dtype, v_means2d, v_conics, v_depths, v_opacities)
+        grads = kernel_tensors(v_means2d, v_conics, v_depths, v_opacities, dtype=inputs[0].dtype)
         viewmats_grad = ctx.needs_input_grad[4]
         v_means, v_quats, v_scales, v_opac, v_viewmats = extension.load().project_bwd(
             *inputs, radii, comps, *grads, *ctx.settings, viewmats_grad
         )
         return v_means, v_quats, v_scales, v_opac, v_viewmats if viewmats_grad else None, None, None
-
-
-def _contiguous(dtype: torch.dtype, *tensors: Tensor) -> tuple[Tensor, ...]:
-    return tuple(t.detach().to(dtype).contiguous() for t in tensors)
 
 
 def _check_inputs(means: Tensor, quats: Tensor, scales: Tensor, opacities: Tensor, viewmats: Tensor,

@@ -12,6 +12,7 @@ import torch
 from torch import Tensor
 
 from lhgs.render.cpu import extension
+from lhgs.render.kernel_inputs import kernel_tensors
 
 # Pixels per SIMD block in the kernel (kLanes in csrc/raster_common.h); tiles are whole blocks.
 LANES = 8
@@ -56,7 +57,7 @@ def count_reference_evaluations(
                   flatten_ids, None)
     with torch.no_grad():
         outputs = extension.load().rasterize_fwd(
-            *_float32(means2d, conics, colors, opacities), None, image_width, image_height, tile_size,
+            *kernel_tensors(means2d, conics, colors, opacities), None, image_width, image_height, tile_size,
             isect_offsets.contiguous(), flatten_ids.contiguous(), True,
         )
     return outputs[4]
@@ -66,8 +67,8 @@ class _RasterizeToPixelsCPU(torch.autograd.Function):
     @staticmethod
     def forward(ctx, means2d, conics, colors, opacities, backgrounds, width, height, tile_size, offsets,
                 flatten_ids, absgrad):
-        tensors = _float32(means2d, conics, colors, opacities)
-        bg = None if backgrounds is None else backgrounds.detach().float().contiguous()
+        tensors = kernel_tensors(means2d, conics, colors, opacities)
+        bg = None if backgrounds is None else kernel_tensors(backgrounds)[0]
         offsets, flatten_ids = offsets.contiguous(), flatten_ids.contiguous()
         render_colors, render_alphas, transmittance, last_ids, _ = extension.load().rasterize_fwd(
             *tensors, bg, width, height, tile_size, offsets, flatten_ids, False
@@ -84,7 +85,7 @@ class _RasterizeToPixelsCPU(torch.autograd.Function):
         *tensors, offsets, flatten_ids, transmittance, last_ids = ctx.saved_tensors
         v_means2d, v_conics, v_colors, v_opacities, v_abs = extension.load().rasterize_bwd(
             *tensors, ctx.background, *ctx.geometry, offsets, flatten_ids, transmittance, last_ids,
-            v_render_colors.float().contiguous(), v_render_alphas.float().contiguous(), ctx.absgrad,
+            *kernel_tensors(v_render_colors, v_render_alphas), ctx.absgrad,
         )
         if ctx.absgrad:
             ctx.means2d.absgrad = v_abs
@@ -92,10 +93,6 @@ class _RasterizeToPixelsCPU(torch.autograd.Function):
         if ctx.needs_input_grad[4]:
             v_backgrounds = (v_render_colors * transmittance[..., None]).sum(dim=(1, 2))  # [C, D]
         return v_means2d, v_conics, v_colors, v_opacities, v_backgrounds, None, None, None, None, None, None
-
-
-def _float32(*tensors: Tensor) -> tuple[Tensor, ...]:
-    return tuple(t.detach().float().contiguous() for t in tensors)
 
 
 def _check_inputs(

@@ -12,6 +12,7 @@ import torch
 from torch import Tensor
 
 from lhgs.render.cpu import extension
+from lhgs.render.kernel_inputs import kernel_tensors
 from lhgs.render.tiles import id_bits
 
 
@@ -30,7 +31,7 @@ def isect_tiles_cpu(
         raise ValueError(f"isect_tiles_cpu: means2d {tuple(means2d.shape)} and radii {tuple(radii.shape)} must both "
                          f"be [{C}, {N}, 2] for depths {tuple(depths.shape)}")
     tile_bits = id_bits(C, tile_width, tile_height)
-    return tuple(extension.load().isect_tiles_cpu(
-        means2d.detach().float().contiguous(), radii.to(torch.int32).contiguous(),
-        depths.detach().float().contiguous(), tile_size, tile_width, tile_height, tile_bits,
-    ))
+    means2d, depths = kernel_tensors(means2d, depths)
+    (radii,) = kernel_tensors(radii, dtype=torch.int32)
+    return tuple(extension.load().isect_tiles_cpu(means2d, radii, depths, tile_size, tile_width, tile_height,
+                                                  tile_bits))
