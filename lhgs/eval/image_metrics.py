@@ -3,7 +3,7 @@
 SSIM reproduces scikit-image's ``structural_similarity(gt, pred, channel_axis=-1,
 gaussian_weights=True, sigma=1.5, use_sample_covariance=False, data_range=1.0)``: the
 Wang et al. (2004) definition that 3DGS-style papers report. It is computed in torch
-(float64) so scoring a folder of renders stays fast; tests/test_eval_image_metrics.py
+(float64) so scoring a folder of renders stays fast; tests/eval/test_eval_image_metrics.py
 checks it against scikit-image.
 """
 

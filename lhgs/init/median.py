@@ -1,7 +1,7 @@
 """numpy's median of a float64 vector, compiled: the same value, without numpy's per-call cost.
 
 A median is a selection (the middle element, or the mean of the two middle ones), so numba's
-own compiled ``np.median`` returns numpy's value to the bit (tests/test_init_median.py); at the
+own compiled ``np.median`` returns numpy's value to the bit (tests/init/test_init_median.py); at the
 few hundred to few thousand pixels of a plane segment numpy's wrapper costs more than the
 selection itself.
 """

@@ -19,7 +19,7 @@ from lhgs.config import require_non_negative, require_positive
 @dataclass(frozen=True)
 class AlignmentConfig:
     # IRLS steps from the start point towards the L1 optimum; 20 brings the fit within
-    # 1e-4 relative of the exact answer with 30 % gross outliers (tests/test_init_alignment.py).
+    # 1e-4 relative of the exact answer with 30 % gross outliers (tests/init/scaffold/test_init_alignment.py).
     iterations: int = 20
     # Fewer overlapping pixels than this share of the frame's valid prior pixels gives too
     # little evidence for a fit: the frame keeps the previous frame's scale and shift.

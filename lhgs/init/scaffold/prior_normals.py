@@ -18,7 +18,7 @@ def facing_unit_normals(normals_gl: np.ndarray, rays: np.ndarray) -> np.ndarray:
 
 # Compiled: the numpy form (axis flip, norm, divide, dot, masked flip) made eight [P, 3]
 # temporaries, 0.9 ms a frame at 160x120. The arithmetic is that form's, operation for
-# operation, so the normals are the same bit for bit (tests/test_init_prior_normals.py).
+# operation, so the normals are the same bit for bit (tests/init/scaffold/test_init_prior_normals.py).
 @numba.njit(cache=True)
 def _facing_kernel(normals_gl, rays, out):
     """Writes ``out`` [P, 3] (float64) from ``normals_gl`` [P, 3] and ``rays`` [P, 3]."""

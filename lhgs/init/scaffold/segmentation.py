@@ -76,7 +76,7 @@ def plane_features(points_cam: np.ndarray, normals_cam: np.ndarray, valid: np.nd
 
 # Compiled: numpy's masked gathers, dot product and concatenation made ten [P, 3] temporaries,
 # 1.7 ms a frame at 160x120. Each feature is its float64 expression rounded once to float32, as
-# numpy's ``concatenate(...).astype(float32)`` of them (tests/test_init_segmentation.py).
+# numpy's ``concatenate(...).astype(float32)`` of them (tests/init/scaffold/test_init_segmentation.py).
 @numba.njit(cache=True)
 def _features_kernel(points, normals, valid, normal_bandwidth, offset_scale, features):
     """Writes ``features`` [N, 4]: n / normal_bandwidth and -(n . X) / offset_scale of each valid

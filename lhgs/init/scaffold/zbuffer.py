@@ -99,7 +99,7 @@ def pair_with_prior(proj: Projection, K: np.ndarray, prior: np.ndarray, positive
 # Compiled: numpy's version (centre rays, two dot products, a bilinear pass over every point,
 # five selections) made some thirty [M] temporaries, about 3 ms a frame at 18k points. The
 # arithmetic is those array expressions' in their order, so the pairs are the same bit for bit
-# (tests/test_init_zbuffer.py).
+# (tests/init/scaffold/test_init_zbuffer.py).
 @numba.njit(cache=True, error_model="numpy")  # a zero n . d gives inf or NaN, as in numpy
 def _pair_kernel(pixel, uv, cam, normals, K, prior, positive, shape, prior_normals, check, min_cos, min_normal_cos,
                  out_pixel, out_value, out_depth):
