@@ -387,7 +387,7 @@ def score(capture_dir: str | Path, run_dir: str | Path, max_width: int = 160) ->
     from lhgs.context.render import Needs
     from lhgs.data.capture import Capture
     from lhgs.data.views import load_scene
-    from lhgs.eval.lpips import Unavailable
+    from lhgs.eval.metrics.lpips import Unavailable
     from lhgs.eval.predictions import write_predictions
     from lhgs.eval.score import score_views
     from lhgs.model.gaussians import GaussianModel, OptimConfig, sh_degree_of

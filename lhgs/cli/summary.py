@@ -18,7 +18,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from lhgs.eval.metric_table import METRICS
+    from lhgs.eval.metrics.metric_table import METRICS
     from lhgs.report.collect import collect
     from lhgs.report.tables import reused_cells, tidy
     from lhgs.report.write import metric_tables

@@ -1,9 +1,7 @@
-"""Evaluation: metrics, computed from images and poses saved on disk by one scoring path
-for every method.
+"""Evaluation: one scoring path for every method, from images and poses saved on disk.
 
-Image quality: ``image_metrics`` (PSNR, SSIM as scikit-image computes it) and ``lpips``
-(LPIPS with the AlexNet trunk, weights loaded from configured files). Geometry:
-``depth_metrics`` (AbsRel of rendered z-depth) and ``pose_metrics`` (camera pose errors
-after removing the gauge). Photometry: ``tone_metrics`` (learned per-frame tone against
-the recorded exposure).
+``protocol`` runs it after training: ``predictions`` renders the test views (``test_views``
+gives their starting corrections, ``refine`` the test-time pose and tone refinement), ``score``
+scores them with the functions of ``metrics``, and ``curve`` records the test error against
+training time during the run.
 """

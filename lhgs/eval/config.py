@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from lhgs.config import require_positive
-from lhgs.eval.lpips import LPIPSConfig
+from lhgs.eval.metrics.lpips import LPIPSConfig
 from lhgs.pose.residual import ResidualPose
 from lhgs.tone.affine import AffineTone
 

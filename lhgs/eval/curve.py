@@ -10,7 +10,7 @@ import time
 
 from lhgs.context.clock import Clock
 from lhgs.eval.config import EvalConfig
-from lhgs.eval.image_metrics import psnr, ssim
+from lhgs.eval.metrics.image_metrics import psnr, ssim
 from lhgs.eval.predictions import render_view
 from lhgs.eval.test_views import starting_corrections
 from lhgs.eval.trained import Trained

@@ -19,7 +19,7 @@ import torch
 from lhgs.context.clock import Clock
 from lhgs.data.capture import Capture
 from lhgs.eval.config import EvalConfig
-from lhgs.eval.lpips import load_lpips
+from lhgs.eval.metrics.lpips import load_lpips
 from lhgs.eval.predictions import write_predictions
 from lhgs.eval.refine import refine_test_views
 from lhgs.eval.score import IMAGE_METRICS, score_poses, score_tone, score_views

@@ -19,12 +19,12 @@ import torch
 
 from lhgs.data.capture import Capture
 from lhgs.data.resize import resize
-from lhgs.eval.depth_metrics import abs_rel
-from lhgs.eval.image_metrics import psnr, ssim
-from lhgs.eval.lpips import Unavailable
-from lhgs.eval.pose_metrics import pose_errors
+from lhgs.eval.metrics.depth_metrics import abs_rel
+from lhgs.eval.metrics.image_metrics import psnr, ssim
+from lhgs.eval.metrics.lpips import Unavailable
+from lhgs.eval.metrics.pose_metrics import pose_errors
+from lhgs.eval.metrics.tone_metrics import tone_errors
 from lhgs.eval.predictions import read_views
-from lhgs.eval.tone_metrics import tone_errors
 
 # The per-view metrics of a predictions folder, each averaged over its views.
 IMAGE_METRICS = ("psnr", "ssim", "lpips", "depth_abs_rel")

@@ -2,7 +2,7 @@
 
 It compares the tone-corrected render with the captured image. SSIM is kornia's
 (``kornia.metrics.ssim``: 11-tap Gaussian window, σ = 1.5, reflect padding, c1 = 0.01²,
-c2 = 0.03², eps 1e-12 in the denominator), computed by ``lhgs.eval.ssim`` with the same window
+c2 = 0.03², eps 1e-12 in the denominator), computed by ``lhgs.eval.metrics.ssim`` with the same window
 applied as two dense band matrices (reflect padding folded in) instead of two depthwise convolutions:
 the same linear filter, so the map agrees with kornia's to float32 rounding (~1e-6), but
 forward+backward at 160x120 costs about 2.5x less CPU time, and the term runs every step.
@@ -17,7 +17,7 @@ from torch import Tensor
 from lhgs.config import require_non_negative
 from lhgs.context.render import Needs
 from lhgs.context.step import StepContext
-from lhgs.eval.ssim import ssim_map
+from lhgs.eval.metrics.ssim import ssim_map
 from lhgs.registry import register
 
 SSIM_EPS = 1e-12  # kornia's denominator term, kept so both give the same value

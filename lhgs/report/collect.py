@@ -12,9 +12,9 @@ from pathlib import Path
 from typing import Any
 
 from lhgs.errors import ConfigError
-from lhgs.eval.metric_table import METRICS as METRIC_TABLE
+from lhgs.eval.metrics.metric_table import METRICS as METRIC_TABLE
 
-# Metrics every table reads (``lhgs.eval.metric_table``); a results file carries more.
+# Metrics every table reads (``lhgs.eval.metrics.metric_table``); a results file carries more.
 METRICS = tuple(METRIC_TABLE)
 
 

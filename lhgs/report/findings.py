@@ -3,7 +3,7 @@ which columns could not be tested, and what the ± means."""
 
 from __future__ import annotations
 
-from lhgs.eval.metric_table import METRICS
+from lhgs.eval.metrics.metric_table import METRICS
 from lhgs.report.ranking import INTERVAL, MIN_UNITS, RESAMPLES, Lead, Ranking
 from lhgs.report.tables import Table
 

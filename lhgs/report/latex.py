@@ -23,7 +23,7 @@ import math
 
 import pandas as pd
 
-from lhgs.eval.metric_table import METRICS
+from lhgs.eval.metrics.metric_table import METRICS
 from lhgs.report.ranking import Ranking
 from lhgs.report.tables import Table
 

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from lhgs.eval.metric_table import METRICS
+from lhgs.eval.metrics.metric_table import METRICS
 from lhgs.report.tables import Table
 
 RESAMPLES = 2000
@@ -67,7 +67,7 @@ class Ranking:
 
 def rank_table(table: Table, metric: str) -> dict[str, Ranking]:
     """Column (scenes, then ``mean``) -> its ranking; empty for a metric without a direction."""
-    better = METRICS[metric].better if metric in METRICS else None  # lhgs.eval.metric_table
+    better = METRICS[metric].better if metric in METRICS else None  # lhgs.eval.metrics.metric_table
     if better is None:
         return {}
     out = {s: rank_column(table.mean[s], table.units[s], better) for s in table.mean.columns if s != "mean"}

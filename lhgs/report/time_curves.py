@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from lhgs.eval.metric_table import METRICS
+from lhgs.eval.metrics.metric_table import METRICS
 
 CURVE_COLUMNS = ("train_s", "step", "n_gaussians", "psnr", "ssim")
 

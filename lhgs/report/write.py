@@ -24,7 +24,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from lhgs.eval.metric_table import METRICS
+from lhgs.eval.metrics.metric_table import METRICS
 from lhgs.report import figures
 from lhgs.report.collect import Row, one_numerics_mode
 from lhgs.report.findings import findings

@@ -9,7 +9,7 @@ from collections.abc import Callable
 
 from torch import Tensor
 
-from lhgs.eval.image_metrics import psnr
+from lhgs.eval.metrics.image_metrics import psnr
 
 
 class Progress:

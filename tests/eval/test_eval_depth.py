@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import torch
 
-from lhgs.eval.depth_metrics import abs_rel
+from lhgs.eval.metrics.depth_metrics import abs_rel
 
 
 def test_known_values_and_validity():

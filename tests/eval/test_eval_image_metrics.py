@@ -10,7 +10,7 @@ import pytest
 import torch
 from skimage.metrics import structural_similarity
 
-from lhgs.eval.image_metrics import psnr, ssim
+from lhgs.eval.metrics.image_metrics import psnr, ssim
 
 
 def _smooth_image(rng: np.random.Generator, h: int, w: int) -> np.ndarray:

@@ -13,8 +13,8 @@ import pytest
 import torch
 import torch.nn.functional as F
 
-from lhgs.eval import lpips as lpips_module
-from lhgs.eval.lpips import LPIPS, LPIPSConfig, Unavailable, WeightsError, load_lpips
+from lhgs.eval.metrics import lpips as lpips_module
+from lhgs.eval.metrics.lpips import LPIPS, LPIPSConfig, Unavailable, WeightsError, load_lpips
 
 # torchvision AlexNet features: (key index, out, in, kernel) of its five convolutions.
 CONV_SHAPES = [(0, 64, 3, 11), (3, 192, 64, 5), (6, 384, 192, 3), (8, 256, 384, 3), (10, 256, 256, 3)]
@@ -169,7 +169,7 @@ def _fake_torchvision(trunk: dict):
     reads of it."""
     import types
 
-    from lhgs.eval.lpips import AlexTrunk
+    from lhgs.eval.metrics.lpips import AlexTrunk
 
     def alexnet(pretrained=False, **_):
         net = AlexTrunk()

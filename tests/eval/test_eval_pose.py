@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from lhgs.eval.pose_metrics import pose_errors, umeyama
+from lhgs.eval.metrics.pose_metrics import pose_errors, umeyama
 
 
 def _viewmats(rot_c2w: np.ndarray, centres: np.ndarray) -> np.ndarray:

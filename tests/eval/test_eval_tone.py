@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lhgs.eval.tone_metrics import tone_errors
+from lhgs.eval.metrics.tone_metrics import tone_errors
 
 
 def _true_gains(frames: int, seed: int = 0) -> np.ndarray:

@@ -108,7 +108,7 @@ def test_score_renders_checkpoints_through_the_shared_scoring_path(tmp_path: Pat
 
     from lhgs.context.render import Needs
     from lhgs.data.views import load_scene
-    from lhgs.eval.lpips import Unavailable
+    from lhgs.eval.metrics.lpips import Unavailable
     from lhgs.eval.predictions import write_predictions
     from lhgs.eval.score import score_views
     from lhgs.model.gaussians import GaussianModel, OptimConfig

@@ -9,7 +9,7 @@ import torch
 from lhgs.context.render import Render
 from lhgs.context.step import StepContext
 from lhgs.errors import ConfigError
-from lhgs.eval.ssim import SSIM_C1, ssim_map
+from lhgs.eval.metrics.ssim import SSIM_C1, ssim_map
 from lhgs.registry import build_config
 from lhgs.regularizer.photometric import SSIM_EPS, Photometric
 

@@ -15,7 +15,7 @@ import pytest
 
 from lhgs.cli import main
 from lhgs.errors import ConfigError
-from lhgs.eval.metric_table import Metric
+from lhgs.eval.metrics.metric_table import Metric
 from lhgs.report.collect import collect
 from lhgs.report.figures import time_to_reach
 from lhgs.report.regress import compare, parse_tol, read_reference
@@ -48,9 +48,9 @@ def test_report_files_match_the_golden_ones(tmp_path):
 
 
 def test_the_metric_table_drives_markdown_and_latex(tmp_path, monkeypatch):
-    # One entry of lhgs.eval.metric_table changed: both writers follow its digits, and LaTeX its
+    # One entry of lhgs.eval.metrics.metric_table changed: both writers follow its digits, and LaTeX its
     # label and direction (the header's arrow).
-    from lhgs.eval import metric_table
+    from lhgs.eval.metrics import metric_table
 
     for metric in ("psnr", "psnr_ttr"):
         monkeypatch.setitem(metric_table.METRICS, metric, Metric(metric, "Peak", -1, 4, "dB"))

@@ -11,7 +11,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from lhgs.eval.metric_table import METRICS
+from lhgs.eval.metrics.metric_table import METRICS
 from lhgs.report.collect import Row, collect
 from lhgs.report.ranking import compare, rank_column, rank_table
 from lhgs.report.tables import per_scene, tidy

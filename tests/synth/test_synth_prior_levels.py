@@ -13,7 +13,7 @@ import pytest
 import lhgs.cli as cli
 from lhgs.data import Capture
 from lhgs.data.prior_depth import to_depth
-from lhgs.eval.prior_metrics import depth_prior_error, normal_prior_error_deg
+from lhgs.eval.metrics.prior_metrics import depth_prior_error, normal_prior_error_deg
 from lhgs.synth import DepthPriorConfig, NormalPriorConfig, SynthConfig, generate
 from lhgs.synth.phone.prior_levels import DEFAULT_LEVEL, PRIOR_LEVELS, with_prior_level
 

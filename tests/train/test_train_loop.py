@@ -14,7 +14,7 @@ from lhgs.context.render import Needs, render_views
 from lhgs.data.capture import Capture
 from lhgs.data.scene_scale import from_cameras
 from lhgs.data.views import load_scene
-from lhgs.eval.image_metrics import psnr
+from lhgs.eval.metrics.image_metrics import psnr
 from lhgs.init.cache import load_or_run
 from lhgs.init.gaussians import init_gaussians
 from lhgs.model.gaussians import GaussianModel

@@ -14,7 +14,7 @@ import math
 import numpy as np
 import torch
 
-from lhgs.eval.ssim import SSIM_RADIUS_PX, SSIM_WINDOW, ssim_map
+from lhgs.eval.metrics.ssim import SSIM_RADIUS_PX, SSIM_WINDOW, ssim_map
 
 # Floor of the MSE in PSNR: identical images score 100 dB instead of inf, which tables,
 # means and JSON cannot hold. Real renders at 8 bits stay far below (quantisation alone
