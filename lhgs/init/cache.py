@@ -2,16 +2,14 @@
 run that needs it.
 
 Key: the entry name, ``lhgs.config.config_hash`` of its config, the numerics mode's tag (an
-init computed for one instruction set is not another's, ``lhgs.numerics``), and a fingerprint of the
-capture (the bytes of transforms.json plus the size and modification time of every file it
-references). Size and mtime rather than a content hash keep a lookup at a few milliseconds;
-rewriting a file with identical bytes therefore misses once, which is safe.
+init computed for one instruction set is not another's, ``lhgs.numerics``), and the capture's
+quick fingerprint (``lhgs.data.fingerprint``: sizes and modification times, a few milliseconds a
+lookup).
 Location: ``$LHGS_CACHE_DIR`` if set, else ``<capture>/.lhgs_cache``; ``cache_dir`` overrides both.
 """
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import time
@@ -21,7 +19,8 @@ import numpy as np
 
 from lhgs import numerics
 from lhgs.config import config_hash, to_dict
-from lhgs.data.capture import TRANSFORMS, Capture
+from lhgs.data.capture import Capture
+from lhgs.data.fingerprint import capture_fingerprint
 from lhgs.init.base import InitResult, PointCloud
 
 CACHE_ENV = "LHGS_CACHE_DIR"
@@ -30,15 +29,6 @@ _ARRAYS = ("means", "colors", "normals", "plane_ids", "frame_ids")
 
 def default_cache_dir(capture: Capture) -> Path:
     return Path(os.environ[CACHE_ENV]) if os.environ.get(CACHE_ENV) else capture.root / ".lhgs_cache"
-
-
-def capture_fingerprint(capture: Capture) -> str:
-    digest = hashlib.sha256((capture.root / TRANSFORMS).read_bytes())
-    for frame in capture.frames:
-        for path in (frame.image_path, *frame.maps.values()):
-            st = path.stat()
-            digest.update(f"{path.relative_to(capture.root)}:{st.st_size}:{st.st_mtime_ns};".encode())
-    return digest.hexdigest()[:16]
 
 
 def cache_path(capture: Capture, config: object, cache_dir: Path | None = None) -> Path:

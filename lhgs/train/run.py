@@ -10,10 +10,10 @@ from typing import Any
 
 from lhgs import numerics
 from lhgs.data.capture import Capture
+from lhgs.data.fingerprint import capture_digest
 from lhgs.data.validate import validate_capture
 from lhgs.eval.curve import CurveWriter
 from lhgs.eval.protocol import evaluate
-from lhgs.init.cache import capture_fingerprint
 from lhgs.run.memory import reset_peak
 from lhgs.run.rundir import RunDir, config_id
 from lhgs.train.config import TrainConfig, resolved
@@ -39,9 +39,9 @@ def run(capture_dir: str | Path, cfg: TrainConfig, out: str | Path, overrides: l
     ids = {
         "method": cfg.method, "profile": cfg.profile, "scene": capture.root.name, "seed": cfg.seed,
         "numerics": cfg.numerics,
-        "config_hash": config_id(config), "capture_fingerprint": capture_fingerprint(capture),
+        "config_hash": config_id(config), "capture_digest": capture_digest(capture),
     }
-    ids["run_id"] = config_id({"config": config, "capture": ids["capture_fingerprint"]})
+    ids["run_id"] = config_id({"config": config, "capture": ids["capture_digest"]})
     ids.update(extra_ids or {})
     progress = Progress(cfg.steps, cfg.log_every, sink=rundir.log, live=live)
     curve = CurveWriter(cfg.eval, cfg.steps, rundir)
