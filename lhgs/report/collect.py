@@ -34,6 +34,7 @@ class Row:
     folder: Path | None = None  # the shown run's folder (its environment.json, for regress)
     numerics: str | None = None  # the shown run's numerics mode (None: a run from before modes were recorded)
     prior_sources: dict[str, str] = field(default_factory=dict)  # what made the capture's priors (`lhgs priors`)
+    axes: dict[str, str] = field(default_factory=dict)  # the row's grid values (empty in an index without them)
 
 
 def collect(root: str | Path) -> list[Row]:
@@ -54,7 +55,8 @@ def collect(root: str | Path) -> list[Row]:
         try:
             rid, source = entry["run_id"], entry["source_run_id"]
             row = Row(data.get("study", root.name), int(entry["row"]), str(entry["label"]), str(entry["scene"]),
-                      int(entry["seed"]), rid, "missing", source, reasons=list(entry.get("reasons", [])))
+                      int(entry["seed"]), rid, "missing", source, reasons=list(entry.get("reasons", [])),
+                      axes={str(k): str(v) for k, v in dict(entry.get("axes") or {}).items()})
         except (KeyError, TypeError, ValueError) as err:
             raise ConfigError(str(index), f"rows[{i}]", f"malformed row ({type(err).__name__}: {err})") from None
         if source in runs:

@@ -10,6 +10,7 @@
     table_before_ttr.tex           the same before it
     error_vs_time.png / .pdf       test PSNR against training seconds, per scene and averaged
     time_to_psnr.csv / .md         seconds each row takes to first reach fixed PSNR levels
+    effects.csv                    each grid axis's effect, row against its partner (``lhgs.report.effects``)
     summary.md                     links to all of them, figures embedded
 
 Cells marked * show the numbers of another row's run, whose config is the same on that scene
@@ -27,13 +28,15 @@ import pandas as pd
 from lhgs.eval.metrics.metric_table import METRICS
 from lhgs.report import figures
 from lhgs.report.collect import Row, one_numerics_mode
-from lhgs.report.findings import findings
+from lhgs.report.effects import axis_effects, effects_frame, effects_markdown
+from lhgs.report.findings import HEADLINE, findings
 from lhgs.report.latex import paper_table
 from lhgs.report.ranking import Ranking, rank_table
 from lhgs.report.tables import Table, markdown, per_scene, reused_cells, tidy
 from lhgs.run.atomic import write_text_atomic
 
 TABLE_METRICS = tuple(m.id for m in METRICS.values() if m.tabled)
+TITLES = {"psnr_ttr": "Test PSNR after test-time refinement", "psnr": "Test PSNR before refinement"}
 PAPER_FILE = Path(__file__).resolve().parents[2] / "reports" / "paper" / "paper_tables.toml"
 
 
@@ -70,10 +73,11 @@ def write_report(rows: list[Row], out: str | Path, study: str, paper: str | None
         reach_text = markdown(reach, 1)
         write_text_atomic(out / "time_to_psnr.csv", reach.to_csv())
         write_text_atomic(out / "time_to_psnr.md", reach_text)
-    lines += ["## Test PSNR after test-time refinement (dB)", "", texts["psnr_ttr"],
-              "## Test PSNR before refinement (dB)", "", texts["psnr"], "## Training seconds", "", texts["train_s"],
+    lines += [*(line for m in HEADLINE for line in (f"## {TITLES[m]} (dB)", "", texts[m])),
+              "## Training seconds", "", texts["train_s"],
               "## Which leads are real", "", *findings(sorted(set(frame["seed"])), tables, ranks)]
-    lines += _prior_lines(rows)
+    effect_lines = _effect_lines(rows, tables, out)
+    lines += effect_lines + _prior_lines(rows)
     if reused:
         lines += ["Cells marked * show another row's run: the differences are no-ops on that scene "
                   "(the reasons are in `tidy.csv`'s source_run_id and the sweep's `sweep.json`).", ""]
@@ -85,9 +89,29 @@ def write_report(rows: list[Row], out: str | Path, study: str, paper: str | None
               + ", ".join(TABLE_METRICS),
               "- `table.tex` (after refinement) and `table_before_ttr.tex`: booktabs, `\\best` / `\\second` / "
               "`\\tied` / `\\pmstd` macros",
-              "- `error_vs_time.png` / `.pdf`, `time_to_psnr.csv` / `.md`", ""]
+              "- `error_vs_time.png` / `.pdf`, `time_to_psnr.csv` / `.md`",
+              *(["- `effects.csv`: each grid axis's effect on every metric"] if effect_lines else []),
+              ""]
     write_text_atomic(out / "summary.md", "\n".join(lines))
     return out / "summary.md"
+
+
+def _effect_lines(rows: list[Row], tables: dict[str, Table], out: Path) -> list[str]:
+    """Each grid axis's effect: ``effects.csv`` for every metric, a section for the headline ones;
+    nothing where the grid has no axis to pair rows by."""
+    effects = {m: axis_effects(rows, table) for m, table in tables.items()}
+    if not any(effects.values()):
+        return []
+    write_text_atomic(out / "effects.csv", pd.concat([effects_frame(e, m) for m, e in effects.items()],
+                                                      ignore_index=True).to_csv(index=False))
+    lines = ["## Effect of each grid axis", "",
+             "Each row against the row with the axis's first value and every other axis the same, paired run by "
+             "run: the mean difference over a scene's seeds and over all scene×seed pairs, and its 95 % "
+             "bootstrap interval; **bold** where the interval excludes 0 (`effects.csv` has every metric).", ""]
+    for metric in HEADLINE:
+        spec = METRICS[metric]
+        lines += [f"### {TITLES[metric]}", "", *effects_markdown(effects[metric], spec.unit, spec.digits)]
+    return lines
 
 
 def _prior_lines(rows: list[Row]) -> list[str]:

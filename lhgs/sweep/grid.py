@@ -68,6 +68,9 @@ class RunSpec:
     overrides: tuple[str, ...]  # "dotted.key=value" as lhgs train --set takes them (TOML values)
     scene: SceneSpec
     seed: int
+    # The row's values of the grid's axes, as its label shows them ("method" among them); a
+    # variant's name under "variant". The report's effect of an axis pairs rows by these.
+    axes: tuple[tuple[str, str], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -103,8 +106,8 @@ def load_grid(path: str | Path) -> Grid:
     labels = [s.label for s in scenes]
     if len(set(labels)) != len(labels):
         raise ConfigError(src, "scene", f"two scenes share a name ({labels}); give each a distinct `name`")
-    runs = [RunSpec(i, label, method, overrides, scene, seed)
-            for scene in scenes for seed in seeds for i, (label, method, overrides) in enumerate(rows)]
+    runs = [RunSpec(i, label, method, overrides, scene, seed, axes)
+            for scene in scenes for seed in seeds for i, (label, method, overrides, axes) in enumerate(rows)]
     return Grid(name, profile, path, runs, data.get("paper"))
 
 
@@ -121,7 +124,7 @@ def flatten(table: dict[str, Any], prefix: str = "") -> dict[str, Any]:
 
 
 def _rows(src: str, base: dict[str, Any], grid: dict[str, Any],
-          variants: list[Any]) -> list[tuple[str, str, tuple[str, ...]]]:
+          variants: list[Any]) -> list[tuple[str, str, tuple[str, ...], tuple[tuple[str, str], ...]]]:
     axes = []
     for key, values in flatten(grid).items():
         if not isinstance(values, list) or not values:
@@ -146,7 +149,8 @@ def _rows(src: str, base: dict[str, Any], grid: dict[str, Any],
             parts = [vname] if vname else []
             parts += [_show(v) if k == "method" else f"{k}={_show(v)}" for k, v in combo]
             label = ", ".join(parts) or method
-            rows.append((label, method, tuple(f"{k}={_toml(v)}" for k, v in merged.items())))
+            shown = ((("variant", vname),) if vname else ()) + tuple((k, _show(v)) for k, v in combo)
+            rows.append((label, method, tuple(f"{k}={_toml(v)}" for k, v in merged.items()), shown))
     return rows
 
 

@@ -44,7 +44,7 @@ class PlannedRun:
         s = self.spec
         return {"row": s.row, "label": s.label, "method": s.method, "scene": s.scene.label, "seed": s.seed,
                 "run_id": self.run_id, "source_run_id": self.source, "action": self.action, "reasons": self.reasons,
-                "folder": str(self.folder)}
+                "folder": str(self.folder), "axes": dict(s.axes)}
 
 
 def plan(grid: Grid, facts: dict[str, SceneFacts], store: Path) -> list[PlannedRun]:

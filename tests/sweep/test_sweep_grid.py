@@ -47,12 +47,15 @@ def test_crossed_grid_and_variants_keep_file_order(tmp_path):
     assert [r.seed for r in grid.runs] == [0] * 8 + [1] * 8
     posed = grid.runs[4]
     assert 'pose.name="residual"' in posed.overrides and 'tone.name="off"' in posed.overrides
+    # The axes the report pairs rows by: the variant, then the grid's keys as the label shows them.
+    assert dict(posed.axes) == {"variant": "posed", "tone.name": "off", "strategy.absgrad": "false"}
 
 
 def test_methods_as_a_grid_axis_are_labelled_by_name(tmp_path):
     grid = load_grid(write(tmp_path, '[grid]\nmethod = ["3dgs", "lighthousegs"]\n' + SCENE))
     assert [r.label for r in grid.runs] == ["3dgs", "lighthousegs"]
     assert [r.method for r in grid.runs] == ["3dgs", "lighthousegs"]
+    assert [dict(r.axes) for r in grid.runs] == [{"method": "3dgs"}, {"method": "lighthousegs"}]
 
 
 @pytest.mark.parametrize("text, key", [
