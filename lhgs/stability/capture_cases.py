@@ -154,7 +154,7 @@ def cases(rooms: Rooms) -> list[Case]:
         run_case("typical inverse priors through 3DGS's resets, camera scene scale", "strategy",
                  "a defined outcome: the floor keeps a tenth of the initial set where the size prune against the "
                  "cameras' 0.24 m would take every Gaussian, and the run says so (its renders are black)",
-                 typical_inverse, method="3dgs", extra=RESETS, judge=_floored),
+                 typical_inverse, method="3dgs", extra=RESETS + ["scene_scale_rule=cameras"], judge=_floored),
         run_case("typical inverse priors through 3DGS's resets, points scene scale", "strategy",
                  "no collapse: the prune never reaches its floor, over half the initial points stay, a trained run",
                  typical_inverse, method="3dgs", extra=RESETS + ["scene_scale_rule=points"], judge=_not_collapsed),

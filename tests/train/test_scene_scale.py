@@ -3,6 +3,8 @@ x 3.6 m): the camera rule measures the arm's swing, the points rule the room."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 import torch
@@ -10,7 +12,11 @@ import torch
 from lhgs.data import scene_scale
 from lhgs.data.capture import Capture
 from lhgs.geometry.convention import backproject_zdepth
+from lhgs.sweep.grid import load_grid
+from lhgs.sweep.plan import row_config
 from lhgs.synth import SCENES, generate
+
+ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture(scope="module")
@@ -46,3 +52,16 @@ def test_the_points_rule_ignores_a_few_strays():
     with_strays = scene_scale.from_points(np.concatenate([room, strays]))
     assert with_strays == pytest.approx(scene_scale.from_points(room), rel=0.02)
     assert scene_scale.from_points(np.zeros((0, 3))) == 0.0
+
+
+PAPER_STUDIES = ("baselines/paper_main.toml", "ablations/paper_init.toml", "ablations/paper_modules.toml",
+                 "ablations/paper_priors.toml", "ablations/seeds.toml")
+
+
+@pytest.mark.parametrize("study", PAPER_STUDIES)
+def test_the_paper_studies_keep_the_papers_camera_rule(study):
+    """The methods' own defaults differ (docs/decisions.md); the studies that reproduce the paper
+    train every row under its code base's rule, so their run ids and tracked runs stay valid."""
+    grid = load_grid(ROOT / study)
+    assert {row_config(grid, spec).scene_scale_rule for spec in grid.runs} == {"cameras"}
+
