@@ -28,10 +28,9 @@ NOT_AN_AXIS = ("method",)  # compared across by the ranking, not paired
 
 
 @dataclass(frozen=True)
-class Effect:
-    """``row`` (``axis`` = ``level``) against ``partner`` (``axis`` = ``baseline``), whose other
-    axes are ``rest``; ``leads``: column (each scene, then ``ALL``) -> the paired comparison,
-    ``first`` the row."""
+class Pair:
+    """``row`` (``axis`` = ``level``) and its ``partner`` (``axis`` = ``baseline``), whose other
+    axes are ``rest``."""
 
     axis: str
     level: str
@@ -39,19 +38,21 @@ class Effect:
     rest: str
     row: str
     partner: str
+
+
+@dataclass(frozen=True)
+class Effect(Pair):
+    """A pair measured on one metric. ``leads``: column (each scene, then ``ALL``) -> the paired
+    comparison, ``first`` the row."""
+
     leads: dict[str, Lead]
 
 
-def real(lead: Lead) -> bool:
-    """The interval excludes 0 (with enough units to have one)."""
-    return lead.tested and (lead.low > 0 or lead.high < 0)
-
-
-def axis_effects(rows: list[Row], table: Table) -> list[Effect]:
-    """Every row's effect against its partner, axis by axis in grid order, on ``table``'s units."""
+def pairs(rows: list[Row]) -> list[Pair]:
+    """Every row paired with its partner, axis by axis in grid order (the same for every metric)."""
     axes_of = {r.label: r.axes for r in sorted(rows, key=lambda r: r.row) if r.axes}
     keys = list(dict.fromkeys(k for axes in axes_of.values() for k in axes if k not in NOT_AN_AXIS))
-    effects = []
+    found = []
     for key in keys:
         levels = list(dict.fromkeys(axes[key] for axes in axes_of.values() if key in axes))
         if len(levels) < 2:
@@ -64,9 +65,14 @@ def axis_effects(rows: list[Row], table: Table) -> list[Effect]:
             partner = labels.get(levels[0])
             for level in levels[1:]:
                 if partner is not None and level in labels:
-                    effects.append(Effect(key, level, levels[0], ", ".join(f"{k}={v}" for k, v in rest),
-                                          labels[level], partner, _leads(table, labels[level], partner)))
-    return effects
+                    found.append(Pair(key, level, levels[0], ", ".join(f"{k}={v}" for k, v in rest),
+                                      labels[level], partner))
+    return found
+
+
+def axis_effects(found: list[Pair], table: Table) -> list[Effect]:
+    """Each pair of ``found`` measured on ``table``'s units."""
+    return [Effect(**vars(p), leads=_leads(table, p.row, p.partner)) for p in found]
 
 
 def _leads(table: Table, row: str, partner: str) -> dict[str, Lead]:
@@ -81,7 +87,7 @@ def effects_frame(effects: list[Effect], metric: str) -> pd.DataFrame:
     """One line per effect and column: the tidy form (``effects.csv``)."""
     return pd.DataFrame([{"metric": metric, "axis": e.axis, "level": e.level, "baseline": e.baseline,
                           "rest": e.rest, "column": column, "diff": lead.diff, "low": lead.low, "high": lead.high,
-                          "n": lead.n, "real": real(lead)}
+                          "n": lead.n, "real": lead.excludes_zero}
                          for e in effects for column, lead in e.leads.items()],
                         columns=["metric", "axis", "level", "baseline", "rest", "column", "diff", "low", "high",
                                  "n", "real"])
@@ -108,4 +114,4 @@ def _cell(lead: Lead, digits: int) -> str:
     if not lead.tested:
         return f"{lead.diff:+.{digits}f} (n = {lead.n})"
     text = f"{lead.diff:+.{digits}f} ({lead.low:+.{digits}f} to {lead.high:+.{digits}f})"
-    return f"**{text}**" if real(lead) else text
+    return f"**{text}**" if lead.excludes_zero else text

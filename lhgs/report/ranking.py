@@ -54,6 +54,11 @@ class Lead:
     def real(self) -> bool:
         return self.tested and self.low > 0
 
+    @property
+    def excludes_zero(self) -> bool:
+        """The interval lies on one side of 0, either (a real difference whichever row leads)."""
+        return self.tested and (self.low > 0 or self.high < 0)
+
 
 @dataclass(frozen=True)
 class Ranking:

@@ -28,7 +28,7 @@ import pandas as pd
 from lhgs.eval.metrics.metric_table import METRICS
 from lhgs.report import figures
 from lhgs.report.collect import Row, one_numerics_mode
-from lhgs.report.effects import axis_effects, effects_frame, effects_markdown
+from lhgs.report.effects import axis_effects, effects_frame, effects_markdown, pairs
 from lhgs.report.findings import HEADLINE, findings
 from lhgs.report.latex import paper_table
 from lhgs.report.ranking import Ranking, rank_table
@@ -99,9 +99,10 @@ def write_report(rows: list[Row], out: str | Path, study: str, paper: str | None
 def _effect_lines(rows: list[Row], tables: dict[str, Table], out: Path) -> list[str]:
     """Each grid axis's effect: ``effects.csv`` for every metric, a section for the headline ones;
     nothing where the grid has no axis to pair rows by."""
-    effects = {m: axis_effects(rows, table) for m, table in tables.items()}
-    if not any(effects.values()):
+    found = pairs(rows)
+    if not found:
         return []
+    effects = {m: axis_effects(found, table) for m, table in tables.items()}
     write_text_atomic(out / "effects.csv", pd.concat([effects_frame(e, m) for m, e in effects.items()],
                                                       ignore_index=True).to_csv(index=False))
     lines = ["## Effect of each grid axis", "",

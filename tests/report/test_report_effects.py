@@ -10,7 +10,7 @@ import pandas as pd
 import pytest
 
 from lhgs.report.collect import collect
-from lhgs.report.effects import ALL, axis_effects, real
+from lhgs.report.effects import ALL, axis_effects, pairs
 from lhgs.report.tables import per_scene, tidy
 from lhgs.report.write import write_report
 from lhgs.run.rundir import RunDir
@@ -48,7 +48,7 @@ def make_rule_sweep(root):
 @pytest.fixture
 def effects(tmp_path):
     rows = collect(make_rule_sweep(tmp_path))
-    return axis_effects(rows, per_scene(tidy(rows), "psnr_ttr"))
+    return axis_effects(pairs(rows), per_scene(tidy(rows), "psnr_ttr"))
 
 
 def test_each_method_is_paired_with_itself_under_the_first_rule(effects):
@@ -61,14 +61,14 @@ def test_each_method_is_paired_with_itself_under_the_first_rule(effects):
 
 def test_a_constant_effect_is_exact_and_real(effects):
     for lead in effects[0].leads.values():
-        assert lead.diff == pytest.approx(1.0) and lead.low == pytest.approx(1.0) and real(lead)
+        assert lead.diff == pytest.approx(1.0) and lead.low == pytest.approx(1.0) and lead.excludes_zero
     assert effects[0].leads[ALL].n == 6
 
 
 def test_an_effect_that_changes_sign_is_not_real(effects):
     lead = effects[1].leads[ALL]
     assert lead.diff == pytest.approx(sum(map(sum, EFFECT["lighthousegs"])) / 6)
-    assert lead.low < 0 < lead.high and not real(lead)
+    assert lead.low < 0 < lead.high and not lead.excludes_zero
 
 
 def test_a_real_loss_counts_as_real_too(tmp_path):
@@ -79,8 +79,8 @@ def test_a_real_loss_counts_as_real_too(tmp_path):
         rows = collect(make_rule_sweep(tmp_path))
     finally:
         EFFECT.update(original)
-    lead = axis_effects(rows, per_scene(tidy(rows), "psnr_ttr"))[0].leads[ALL]
-    assert lead.diff == pytest.approx(-1.0) and lead.high < 0 and real(lead)
+    lead = axis_effects(pairs(rows), per_scene(tidy(rows), "psnr_ttr"))[0].leads[ALL]
+    assert lead.diff == pytest.approx(-1.0) and lead.high < 0 and lead.excludes_zero
 
 
 def test_the_report_has_the_section_and_the_csv(tmp_path):
