@@ -77,14 +77,41 @@ def load_toml(cls: type[T], path: str | Path) -> T:
         return from_dict(cls, tomllib.load(fh), source=str(path))
 
 
-def to_dict(obj: Any) -> dict[str, Any]:
-    """Plain-data form of a config (tuples become lists), the inverse of ``from_dict``."""
-    return json.loads(json.dumps(dataclasses.asdict(obj)))
+# Field metadata of an option added after runs were stored, whose default computes exactly what
+# the code computed before the option existed (``neutral_field``).
+ID_NEUTRAL = "id_neutral"
+
+
+def neutral_field(default: Any) -> Any:
+    """A dataclass field whose ``default`` reproduces the code before the field existed, bit for bit.
+
+    At that default it stays out of every id (run ids, cache keys: ``to_dict(..., identity=True)``),
+    so stored runs and caches keep theirs; any other value enters the id as every field does."""
+    return dataclasses.field(default=default, metadata={ID_NEUTRAL: True})
+
+
+def to_dict(obj: Any, identity: bool = False) -> dict[str, Any]:
+    """Plain-data form of a config (tuples become lists), the inverse of ``from_dict``.
+
+    ``identity``: the form ids hash, without the neutral fields left at their default."""
+    data = json.loads(json.dumps(dataclasses.asdict(obj)))
+    if identity:
+        _drop_neutral(obj, data)
+    return data
+
+
+def _drop_neutral(obj: Any, data: dict[str, Any]) -> None:
+    for f in dataclasses.fields(obj):
+        value = getattr(obj, f.name)
+        if f.metadata.get(ID_NEUTRAL) and value == f.default:
+            data.pop(f.name)
+        elif dataclasses.is_dataclass(value):
+            _drop_neutral(value, data[f.name])
 
 
 def config_hash(obj: Any) -> str:
     """Stable short hash of a config's plain-data form: the key of on-disk caches."""
-    text = json.dumps({"type": type(obj).__name__, **to_dict(obj)}, sort_keys=True)
+    text = json.dumps({"type": type(obj).__name__, **to_dict(obj, identity=True)}, sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 

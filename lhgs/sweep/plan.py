@@ -55,10 +55,9 @@ def plan(grid: Grid, facts: dict[str, SceneFacts], store: Path) -> list[PlannedR
     for spec in grid.runs:
         cfg = row_config(grid, spec)
         scene = spec.scene.key()
-        own = resolved(cfg)
         effective, reasons = effective_config(cfg, facts[spec.scene.label])
-        run_id = config_id({"config": own, "scene": scene})
-        effective_id = config_id({"config": _unlabelled(resolved(effective)), "scene": scene})
+        run_id = config_id({"config": resolved(cfg, identity=True), "scene": scene})
+        effective_id = config_id({"config": _unlabelled(resolved(effective, identity=True)), "scene": scene})
         planned.append(PlannedRun(spec, cfg, run_id, effective_id, store / "runs" / run_id,
                                   reasons=reasons, already_effective=not reasons))
     for p in planned:  # the launched row of each effective config

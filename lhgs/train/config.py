@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
-from lhgs.config import UNKNOWN_SOURCE, from_dict, require_positive, to_dict
+from lhgs.config import UNKNOWN_SOURCE, from_dict, neutral_field, require_positive, to_dict
 from lhgs.errors import ConfigError
 from lhgs.eval.config import EvalConfig
 from lhgs.init.gaussians import GaussianInitConfig
@@ -61,6 +61,10 @@ class TrainConfig:
     # centroid (what the paper's gsplat code does; on a lighthouse sweep, the arm's swing);
     # "points": 1.1 x the 90th percentile radius of the init's points (the room). decisions.md.
     scene_scale_rule: Literal["cameras", "points"] = "cameras"
+    # Every loss term with a compiled pass uses it (sets each such term's ``fused``; the terms'
+    # own fields pick one at a time). Faster, ~1e-7 from the torch forms a step, so not the
+    # default: docs/decisions.md, "Fused loss terms".
+    fused_losses: bool = neutral_field(False)
     # Steps between two plain log lines (and step-log rows).
     log_every: int = 100
     data: DataConfig = field(default_factory=DataConfig)
@@ -102,6 +106,8 @@ def build_modules(cfg: TrainConfig, source: str = UNKNOWN_SOURCE) -> Modules:
         if "name" in _table(table, f"regularizer.{name}", source):
             raise ConfigError(source, f"regularizer.{name}.name", "terms are named by their key")
         terms[name] = from_dict(get_entry("regularizer", name), table, source, prefix=f"regularizer.{name}.")
+        if cfg.fused_losses and hasattr(terms[name], "fused"):
+            terms[name] = dataclasses.replace(terms[name], fused=True)
     model = cfg.model["name"]
     for key, entry in [("strategy", slots["strategy"])] + [(f"regularizer.{n}", t) for n, t in terms.items()]:
         works_on = getattr(entry, "models", None)
@@ -111,13 +117,15 @@ def build_modules(cfg: TrainConfig, source: str = UNKNOWN_SOURCE) -> Modules:
     return Modules(regularizers=terms, **slots)
 
 
-def resolved(cfg: TrainConfig) -> dict[str, Any]:
-    """Plain data of ``cfg`` with every slot table completed with its entry's defaults."""
+def resolved(cfg: TrainConfig, identity: bool = False) -> dict[str, Any]:
+    """Plain data of ``cfg`` with every slot table completed with its entry's defaults.
+
+    ``identity``: the form run ids hash (``lhgs.config.to_dict``'s), written nowhere."""
     mods = build_modules(cfg)
-    out = to_dict(dataclasses.replace(cfg, **{s: {} for s in SLOT_TABLES}, regularizer={}))
+    out = to_dict(dataclasses.replace(cfg, **{s: {} for s in SLOT_TABLES}, regularizer={}), identity)
     for slot in SLOT_TABLES:
-        out[slot] = {"name": getattr(cfg, slot)["name"], **to_dict(getattr(mods, slot))}
-    out["regularizer"] = {name: to_dict(term) for name, term in mods.regularizers.items()}
+        out[slot] = {"name": getattr(cfg, slot)["name"], **to_dict(getattr(mods, slot), identity)}
+    out["regularizer"] = {name: to_dict(term, identity) for name, term in mods.regularizers.items()}
     return out
 
 

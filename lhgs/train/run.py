@@ -33,15 +33,15 @@ def run(capture_dir: str | Path, cfg: TrainConfig, out: str | Path, overrides: l
     reset_peak()
     rundir = RunDir.create(out)
     rundir.start_attempt()
-    config = resolved(cfg)
-    rundir.write_config(config, list(overrides))
+    rundir.write_config(resolved(cfg), list(overrides))
     rundir.write_environment()
+    identity = resolved(cfg, identity=True)
     ids = {
         "method": cfg.method, "profile": cfg.profile, "scene": capture.root.name, "seed": cfg.seed,
         "numerics": cfg.numerics,
-        "config_hash": config_id(config), "capture_digest": capture_digest(capture),
+        "config_hash": config_id(identity), "capture_digest": capture_digest(capture),
     }
-    ids["run_id"] = config_id({"config": config, "capture": ids["capture_digest"]})
+    ids["run_id"] = config_id({"config": identity, "capture": ids["capture_digest"]})
     ids.update(extra_ids or {})
     progress = Progress(cfg.steps, cfg.log_every, sink=rundir.log, live=live)
     curve = CurveWriter(cfg.eval, cfg.steps, rundir)
