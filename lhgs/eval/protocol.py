@@ -60,7 +60,8 @@ def evaluate(capture: Capture, eval_cfg: EvalConfig, total_steps: int, trained: 
         if stage.refine:
             ttr_start = time.perf_counter()
             ttr_loss = refine_test_views(model, scene.test.cameras, scene.test.images, pose, tone, eval_cfg.ttr_pose,
-                                         eval_cfg.ttr_tone, trained.backend, eval_cfg.ttr_steps, sh)
+                                         eval_cfg.ttr_tone, trained.backend, eval_cfg.ttr_steps, sh,
+                                         trained.photometric)
             ttr_s = time.perf_counter() - ttr_start
         write_predictions(getattr(rundir.paths, stage.folder), scene.test.frame_ids, model, scene.test.cameras,
                           pose, tone, trained.backend, sh)

@@ -19,9 +19,9 @@ from lhgs.render.backend.config import RendererConfig
 
 def refine_test_views(model: Model, cameras: Cameras, images: Tensor, pose: torch.nn.Module,
                       tone: torch.nn.Module, pose_cfg, tone_cfg, backend: RendererConfig, steps: int,
-                      sh_degree: int, batch: int = 8) -> list[float]:
-    """Refine ``pose`` / ``tone`` (modules over the C test views) in place for ``steps`` steps;
-    ``images`` [C, H, W, 3]. Returns the mean photometric loss of each step."""
+                      sh_degree: int, loss_fn: Photometric, batch: int = 8) -> list[float]:
+    """Refine ``pose`` / ``tone`` (modules over the C test views) in place for ``steps`` steps against
+    ``loss_fn``; ``images`` [C, H, W, 3]. Returns the mean photometric loss of each step."""
     if steps == 0 or len(cameras) == 0:
         return []
     tensors = model.tensors()
@@ -29,7 +29,6 @@ def refine_test_views(model: Model, cameras: Cameras, images: Tensor, pose: torc
     for p in tensors.values():
         p.requires_grad_(False)
     optims = [o for o in (pose_cfg.optimizer(pose, steps), tone_cfg.optimizer(tone, steps)) if o]
-    loss_fn = Photometric()
     history = []
     try:
         for _ in range(steps):

@@ -9,6 +9,7 @@ from torch import nn
 
 from lhgs.data.views import SceneData
 from lhgs.model.base import Model
+from lhgs.regularizer.photometric import Photometric
 from lhgs.render.backend.config import RendererConfig
 
 
@@ -19,6 +20,8 @@ class Trained:
     tone: nn.Module
     scene: SceneData
     backend: RendererConfig  # what the test views are rendered through, as in training
+    # The training's photometric term; test-time refinement minimises it too (the same form).
+    photometric: Photometric = field(default_factory=Photometric)
     scene_scale_m: float = 0.0  # the scene scale the run trained under (lhgs.data.scene_scale)
     train_s: float = 0.0  # wall-clock seconds of training, evaluation excluded
     init_s: float = 0.0  # seconds the init took, or the cache read on a hit

@@ -23,7 +23,7 @@ from typing import Literal
 import torch
 from torch import Tensor
 
-from lhgs.config import require_non_negative
+from lhgs.config import neutral_field, require_non_negative
 from lhgs.context.render import Needs
 from lhgs.context.step import StepContext
 from lhgs.registry import register
@@ -35,6 +35,7 @@ from lhgs.regularizer.masks import (
     nonzero_vectors,
     pair_masks,
 )
+from lhgs.regularizer.pixel_terms_fused import depth_normal_fused
 
 
 @register("regularizer", "depth_normal")
@@ -46,6 +47,8 @@ class DepthNormal:
     normal_source: Literal["prior", "rendered"] = "prior"
     # Pixels at or below this accumulated opacity are skipped (see masks.COVERAGE_ALPHA).
     min_alpha: float = COVERAGE_ALPHA
+    # One compiled pass forward and backward (lhgs.regularizer.pixel_terms_fused; ~1e-7 apart).
+    fused: bool = neutral_field(False)
 
     def validate(self) -> None:
         require_non_negative(self, "weight", "min_alpha")
@@ -57,7 +60,7 @@ class DepthNormal:
         return Needs(depth=True, normals=not prior, prior_normal=prior)
 
     def loss(self, ctx: StepContext) -> Tensor:
-        points = back_project(ctx.render.depth, ctx.cameras.Ks)  # [C, H, W, 3]
+        depth = ctx.render.depth  # [C, H, W, 1] metres
         mask = covered(ctx.render.alphas, self.min_alpha)  # [C, H, W]
         if self.normal_source == "prior":
             normals = ctx.priors.normal  # [C, H, W, 3]
@@ -65,6 +68,10 @@ class DepthNormal:
         else:
             normals = ctx.render.normals
             has_normal = mask
+        rays = camera_rays(ctx.cameras.Ks, depth.shape[2], depth.shape[1], depth.dtype)  # [C, H, W, 3]
+        if self.fused:
+            return depth_normal_fused(depth, rays, normals, mask, has_normal)
+        points = depth * rays  # [C, H, W, 3]
         dx, dy = forward_differences(points)  # [C, H, W-1, 3], [C, H-1, W, 3]
         mask_x, mask_y = pair_masks(mask)
         off_x = (dx * normals[:, :, :-1]).sum(dim=-1).abs()
@@ -73,12 +80,10 @@ class DepthNormal:
                 + masked_mean(off_y, mask_y & has_normal[:, :-1]))
 
 
-def back_project(depth: Tensor, Ks: Tensor) -> Tensor:
-    """Camera-frame points [C, H, W, 3] (metres) of z-depth [C, H, W, 1] through intrinsics Ks [C, 3, 3]."""
-    _, h, w, _ = depth.shape
-    cols = torch.arange(w, device=depth.device, dtype=depth.dtype) + 0.5
-    rows = torch.arange(h, device=depth.device, dtype=depth.dtype) + 0.5
+def camera_rays(Ks: Tensor, width: int, height: int, dtype: torch.dtype) -> Tensor:
+    """Rays [C, H, W, 3] at z = 1 through the pixel centres (col + 0.5, row + 0.5) of intrinsics Ks [C, 3, 3]."""
+    cols = torch.arange(width, device=Ks.device, dtype=dtype) + 0.5
+    rows = torch.arange(height, device=Ks.device, dtype=dtype) + 0.5
     v, u = torch.meshgrid(rows, cols, indexing="ij")
     pixels = torch.stack([u, v, torch.ones_like(u)], dim=-1)  # [H, W, 3] homogeneous, pixels
-    rays = torch.einsum("cij,hwj->chwi", torch.linalg.inv(Ks.to(depth.dtype)), pixels)  # z = 1
-    return depth * rays
+    return torch.einsum("cij,hwj->chwi", torch.linalg.inv(Ks.to(dtype)), pixels)

@@ -11,11 +11,12 @@ from dataclasses import dataclass
 
 from torch import Tensor
 
-from lhgs.config import require_non_negative
+from lhgs.config import neutral_field, require_non_negative
 from lhgs.context.render import Needs
 from lhgs.context.step import StepContext
 from lhgs.registry import register
 from lhgs.regularizer.masks import COVERAGE_ALPHA, covered, masked_mean, nonzero_vectors
+from lhgs.regularizer.pixel_terms_fused import normal_cos_fused
 
 # Guards the cosine's denominator; real normals are unit length, far above it.
 _NORM_EPS = 1e-8
@@ -28,6 +29,8 @@ class NormalCos:
     weight: float = 0.05
     # Pixels at or below this accumulated opacity are skipped (see masks.COVERAGE_ALPHA).
     min_alpha: float = COVERAGE_ALPHA
+    # One compiled pass forward and backward (lhgs.regularizer.pixel_terms_fused; ~1e-7 apart).
+    fused: bool = neutral_field(False)
 
     def validate(self) -> None:
         require_non_negative(self, "weight", "min_alpha")
@@ -38,6 +41,8 @@ class NormalCos:
     def loss(self, ctx: StepContext) -> Tensor:
         rendered, prior = ctx.render.normals, ctx.priors.normal  # [C, H, W, 3]
         mask = covered(ctx.render.alphas, self.min_alpha) & nonzero_vectors(prior)  # [C, H, W]
+        if self.fused:
+            return normal_cos_fused(rendered, prior, mask, _NORM_EPS)
         lengths = (rendered.norm(dim=-1) * prior.norm(dim=-1)).clamp_min(_NORM_EPS)
         cos = (rendered * prior).sum(dim=-1) / lengths  # [C, H, W]
         return masked_mean(1.0 - cos, mask)

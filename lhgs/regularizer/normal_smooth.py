@@ -15,11 +15,12 @@ from dataclasses import dataclass
 
 from torch import Tensor
 
-from lhgs.config import require_non_negative
+from lhgs.config import neutral_field, require_non_negative
 from lhgs.context.render import Needs
 from lhgs.context.step import StepContext
 from lhgs.registry import register
 from lhgs.regularizer.masks import COVERAGE_ALPHA, covered, forward_differences, masked_mean, pair_masks
+from lhgs.regularizer.pixel_terms_fused import normal_smooth_fused
 
 
 @register("regularizer", "normal_smooth")
@@ -29,6 +30,8 @@ class NormalSmooth:
     weight: float = 0.05
     # Pixels at or below this accumulated opacity are skipped (see masks.COVERAGE_ALPHA).
     min_alpha: float = COVERAGE_ALPHA
+    # One compiled pass forward and backward (lhgs.regularizer.pixel_terms_fused; ~1e-7 apart).
+    fused: bool = neutral_field(False)
 
     def validate(self) -> None:
         require_non_negative(self, "weight", "min_alpha")
@@ -38,6 +41,8 @@ class NormalSmooth:
 
     def loss(self, ctx: StepContext) -> Tensor:
         normals = ctx.render.normals  # [C, H, W, 3]
+        if self.fused:
+            return normal_smooth_fused(normals, covered(ctx.render.alphas, self.min_alpha))
         dx, dy = forward_differences(normals)  # [C, H, W-1, 3], [C, H-1, W, 3]
         mask_x, mask_y = pair_masks(covered(ctx.render.alphas, self.min_alpha))
         return masked_mean(dx.abs().sum(dim=-1), mask_x) + masked_mean(dy.abs().sum(dim=-1), mask_y)

@@ -28,10 +28,12 @@ from lhgs.eval.trained import Trained
 from lhgs.init.cache import load_or_run
 from lhgs.init.gaussians import init_gaussians
 from lhgs.model.base import Model
+from lhgs.regularizer.compiled import compile_fused_terms
+from lhgs.regularizer.photometric import Photometric
 from lhgs.render.validation import RenderInputError
 from lhgs.render.warmup import compile_kernels
 from lhgs.train.config import Modules, TrainConfig, build_modules
-from lhgs.train.guard import check_finite
+from lhgs.train.guard import check_finite, check_loss
 from lhgs.train.progress import Progress
 from lhgs.train.stopwatch import Stopwatch
 
@@ -72,11 +74,12 @@ def train(capture: Capture, cfg: TrainConfig, on_curve: CurveHook | None = None,
     state = strategy.initialize_state(setup)
     clock = Clock(cfg.steps)
     watch = Stopwatch()
-    trained = Trained(model, pose, tone, scene, modules.backend, scene_scale_m=scale, init_s=init_s, init_cache_hit=hit,
-                      stage_s=watch.seconds, strategy_state=state)
+    trained = Trained(model, pose, tone, scene, modules.backend, _photometric(modules), scene_scale_m=scale,
+                      init_s=init_s, init_cache_hit=hit, stage_s=watch.seconds, strategy_state=state)
     cams = train_views.cameras
     order = torch.empty(0, dtype=torch.long)
-    trained.compile_s = compile_kernels(modules.backend)  # a one-time cost of the machine, not of the run
+    # A one-time cost of the machine, not of the run.
+    trained.compile_s = compile_kernels(modules.backend) + compile_fused_terms(modules.regularizers.values())
     train_s, tick = 0.0, time.perf_counter()
     for step in range(cfg.steps):
         watch.restart()
@@ -100,7 +103,7 @@ def train(capture: Capture, cfg: TrainConfig, on_curve: CurveHook | None = None,
         strategy.step_pre_backward(ctx)
         ctx.losses = {name: term.weight * term.loss(ctx) for name, term in modules.regularizers.items() if term.weight}
         loss = sum(ctx.losses.values())
-        check_finite(step, {f"loss.{k}": v for k, v in ctx.losses.items()})
+        check_loss(step, loss, ctx.losses)
         watch.lap("loss")
         loss.backward()
         watch.lap("backward")
@@ -137,6 +140,11 @@ def _step_named(step: int, model: Model, viewmats: torch.Tensor | None = None) -
     except RenderInputError:
         check_finite(step, {**({"viewmats": viewmats} if viewmats is not None else {}), **model.guarded()})
         raise
+
+
+def _photometric(modules: Modules) -> Photometric:
+    """The run's photometric term, or the default one where a method trains without it."""
+    return modules.regularizers.get("photometric", Photometric())
 
 
 def _priors(views: ViewSet, ids: torch.Tensor) -> Priors:

@@ -12,7 +12,7 @@ from lhgs.context.render import Render
 from lhgs.context.step import Priors, StepContext
 from lhgs.errors import ConfigError
 from lhgs.registry import build_config
-from lhgs.regularizer.depth_normal import DepthNormal, back_project
+from lhgs.regularizer.depth_normal import DepthNormal, camera_rays
 
 H, W = 24, 32
 FX, FY, CX, CY = 40.0, 36.0, 15.0, 13.0  # deliberately anisotropic and off-centre
@@ -50,7 +50,7 @@ def _field(normal, C=1):
 
 def test_back_projection_through_pixel_centres():
     depth = torch.full((1, H, W, 1), 2.0)
-    points = back_project(depth, _Ks())
+    points = depth * camera_rays(_Ks(), W, H, depth.dtype)
     rx, ry = _rays()
     torch.testing.assert_close(points[0, ..., 0], 2.0 * rx.float())
     torch.testing.assert_close(points[0, ..., 1], 2.0 * ry.float())

@@ -42,14 +42,19 @@ def ssim_map(x: Tensor, y: Tensor, eps: float = 0.0, cov_norm: float = 1.0) -> T
 @functools.lru_cache(maxsize=16)
 def blur_matrix(n: int, device: torch.device, dtype: torch.dtype) -> Tensor:
     """[n, n] matrix of the 1D Gaussian window over a reflect-padded axis of length n (row i = output i)."""
-    offsets = torch.arange(-SSIM_RADIUS_PX, SSIM_RADIUS_PX + 1, dtype=torch.float64)
-    taps = torch.exp(-(offsets**2) / (2.0 * SSIM_SIGMA_PX**2))
-    taps = taps / taps.sum()
+    taps, offsets = window_taps(), torch.arange(-SSIM_RADIUS_PX, SSIM_RADIUS_PX + 1)
     out = torch.arange(n)[:, None].expand(n, SSIM_WINDOW)
-    src = _reflect(out + offsets.long()[None, :], n)
+    src = _reflect(out + offsets[None, :], n)
     matrix = torch.zeros(n, n, dtype=torch.float64)
     matrix.index_put_((out, src), taps.expand(n, -1), accumulate=True)
     return matrix.to(device=device, dtype=dtype)
+
+
+def window_taps() -> Tensor:
+    """The window's [11] float64 taps, normalised to sum 1 (symmetric: tap k = tap 10 - k)."""
+    offsets = torch.arange(-SSIM_RADIUS_PX, SSIM_RADIUS_PX + 1, dtype=torch.float64)
+    taps = torch.exp(-(offsets**2) / (2.0 * SSIM_SIGMA_PX**2))
+    return taps / taps.sum()
 
 
 def _reflect(index: Tensor, n: int) -> Tensor:
