@@ -44,6 +44,18 @@ def check_finite(name: str, t: Tensor) -> None:
     raise RenderInputError(name, f"contains {kind} ({n_bad} non-finite of {t.numel()} values)")
 
 
+def check_all_finite(tensors: dict[str, Tensor]) -> None:
+    """``check_finite`` of each of ``tensors``, with one reduction per tensor and one host sync in
+    all on the fast path (the renderer's inputs are checked every step); the slow path names the
+    first bad tensor."""
+    with torch.no_grad():  # peaks of parameters that require grad would otherwise record graph nodes
+        peaks = [t.abs().amax().float() for t in tensors.values() if torch.is_floating_point(t) and t.numel()]
+        if len(peaks) == len(tensors) and bool(torch.isfinite(torch.stack(peaks)).all()):
+            return
+    for name, t in tensors.items():
+        check_finite(name, t)
+
+
 def check_option(name: str, value: object, allowed: Sequence[object]) -> None:
     if value not in allowed:
         raise RenderInputError(name, f"{value!r} is not one of {', '.join(map(repr, allowed))}")
@@ -99,5 +111,4 @@ def check_inputs(
         n_channels = 3 if sh_degree is not None else colors.shape[-1]
         check_shape("backgrounds", backgrounds, (C, n_channels))
         tensors["backgrounds"] = backgrounds
-    for name, t in tensors.items():
-        check_finite(name, t)
+    check_all_finite(tensors)

@@ -21,3 +21,13 @@ def check_finite(step: int, tensors: dict[str, Tensor]) -> None:
         if not bool(torch.isfinite(value).all()):
             bad = int((~torch.isfinite(value)).sum())
             raise NonFiniteError(step, name, f"{bad} of {value.numel()} values")
+
+
+def check_loss(step: int, total: Tensor, terms: dict[str, Tensor]) -> None:
+    """Raise NonFiniteError naming the first non-finite loss term, or the sum where finite terms
+    overflowed. A sum is finite exactly when every term is and it does not overflow, so the
+    fast path is one check of ``total`` (a check per term was ~40 ATen calls a step)."""
+    if bool(torch.isfinite(total)):
+        return
+    check_finite(step, {f"loss.{name}": value for name, value in terms.items()})
+    raise NonFiniteError(step, "loss", f"the sum of finite terms overflowed to {float(total)}")
