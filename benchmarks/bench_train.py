@@ -58,10 +58,12 @@ def step_config(method: str, backend: str, steps: int, extra: tuple[str, ...] = 
 
 # "sh0": the SH degree held at 0 all run (the table still holds degree 3, so the optimizers
 # do the same work), as OpenSplat trains its first 1000 steps: the like-for-like step against it.
-VARIANTS = {"": (), "sh0": ("optim.sh_degree_interval=1000000",)}
+# "fused": every loss term with a compiled pass uses it (an option; its own study decides it).
+VARIANTS = {"": (), "sh0": ("optim.sh_degree_interval=1000000",), "fused": ("fused_losses=true",)}
 
 
-@pytest.mark.parametrize("method,variant", [("3dgs", ""), ("lighthousegs", ""), ("3dgs", "sh0")])
+@pytest.mark.parametrize("method,variant", [("3dgs", ""), ("lighthousegs", ""), ("3dgs", "sh0"), ("3dgs", "fused"),
+                                            ("lighthousegs", "fused")])
 def test_full_step_cpu(benchmark, capture, method, variant):
     cfg = step_config(method, "cpu", STEPS, VARIANTS[variant])
     trained = benchmark.pedantic(lambda: train(capture, cfg), rounds=3, iterations=1)

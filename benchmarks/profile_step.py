@@ -1,7 +1,7 @@
 """Where a training step's time goes: each compiled kernel, Adam, the matrix products, and the
 many small ATen ops between them (torch.profiler), on ``bench_train``'s workload.
 
-    python benchmarks/profile_step.py [METHOD ...] [--steps 60]
+    python benchmarks/profile_step.py [METHOD ...] [--steps 60] [--set fused_losses=true ...]
 
 The workload is ``bench_train``'s: playroom's scaffold at 50k Gaussians, 160x120, the strategy's
 refine events moved past the run. The first run compiles and warms; a second, unprofiled run
@@ -25,6 +25,10 @@ KERNELS = {
     "_ShColors": "SH colours",
     "_CameraNormals": "camera normals",
     "_ProjectPinholeCPU": "projection",
+    "_FusedPhotometric": "photometric term (fused)",
+    "_NormalCos": "normal_cos term (fused)",
+    "_NormalSmooth": "normal_smooth term (fused)",
+    "_DepthNormal": "depth_normal term (fused)",
 }
 ADAM = ("aten::_fused_adam_", "Optimizer.step#Adam.step", "Optimizer.zero_grad#Adam.zero_grad")
 MATMUL = ("aten::mm", "aten::bmm", "aten::addmm")
@@ -42,13 +46,13 @@ class _ProfilerSteps:
         self.profiler.step()
 
 
-def profile(capture, method: str, steps: int) -> dict:
+def profile(capture, method: str, steps: int, overrides: tuple[str, ...] = ()) -> dict:
     import torch
 
     from bench_train import step_config
     from lhgs.train.loop import train
 
-    cfg = step_config(method, "cpu", steps)
+    cfg = step_config(method, "cpu", steps, overrides)
     train(capture, cfg)  # compile, warm caches
     plain = train(capture, cfg)
     active = steps - WARM_STEPS
@@ -101,6 +105,8 @@ if __name__ == "__main__":
     parser = argparse.ArgumentParser(description="Per-kernel and per-kind profile of a training step.")
     parser.add_argument("methods", nargs="*", default=["3dgs", "lighthousegs"], metavar="METHOD")
     parser.add_argument("--steps", type=int, default=60, help=f"steps a run (more than {WARM_STEPS})")
+    parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                        help="a config override of every profiled run (as lhgs train --set)")
     args = parser.parse_args()
     if args.steps <= WARM_STEPS:
         parser.error(f"--steps {args.steps}: must exceed the {WARM_STEPS} steps before recording")
@@ -112,4 +118,4 @@ if __name__ == "__main__":
     with tempfile.TemporaryDirectory() as folder:
         capture = bench_capture(Path(folder))
         for method in args.methods:
-            print(markdown(method, profile(capture, method, args.steps)), "\n", flush=True)
+            print(markdown(method, profile(capture, method, args.steps, tuple(args.overrides))), "\n", flush=True)
