@@ -103,6 +103,7 @@ def test_the_option_leaves_run_ids_alone_at_its_default():
     assert "fused" not in resolved(plain, identity=True)["regularizer"]["photometric"]
     assert resolved(plain)["regularizer"]["photometric"]["fused"] is False  # config.json says it
     assert resolved(fused, identity=True)["regularizer"]["photometric"]["fused"] is True
+    assert "fused_losses" not in resolved(plain, identity=True) and resolved(plain)["fused_losses"] is False
 
 
 def test_one_switch_fuses_every_term_that_has_a_pass():
