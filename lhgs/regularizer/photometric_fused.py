@@ -193,8 +193,10 @@ class _FusedPhotometric(torch.autograd.Function):
 
 
 def photometric_fused(image: Tensor, target: Tensor, ssim_lambda: float, eps: float) -> Tensor:
-    """Scalar L_color of renders ``image`` and captures ``target`` [C, H, W, 3] (gradient to ``image``)."""
-    return _FusedPhotometric.apply(image, target, ssim_lambda, eps)
+    """Scalar L_color of renders ``image`` and captures ``target`` [C, H, W, 3] (gradient to ``image``).
+
+    The pass is float32; other dtypes go through differentiable casts (no-ops for float32)."""
+    return _FusedPhotometric.apply(image.float(), target, ssim_lambda, eps).to(image.dtype)
 
 
 def compile_photometric_fused() -> None:

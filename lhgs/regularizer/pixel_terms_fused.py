@@ -10,7 +10,8 @@ gradient flows through them, as in the torch form.
 
 Each row's sums are float64 and the rows are added in order, so the result is the same at any
 thread count; it is not the torch form's bits (another summation order, ~1e-7 relative), which
-makes the pass a named option of each term (``fused``).
+makes the pass a named option of each term (``fused``). The passes are float32; other dtypes go
+through differentiable casts.
 """
 
 from __future__ import annotations
@@ -251,19 +252,19 @@ class _DepthNormal(torch.autograd.Function):
 
 def normal_cos_fused(rendered: Tensor, prior: Tensor, mask: Tensor, eps: float) -> Tensor:
     """Mean of 1 - cos over ``mask`` [C, H, W] of normal maps [C, H, W, 3] (gradient to ``rendered``)."""
-    return _NormalCos.apply(rendered, prior, mask, eps)
+    return _NormalCos.apply(rendered.float(), prior, mask, eps).to(rendered.dtype)
 
 
 def normal_smooth_fused(normals: Tensor, covered: Tensor) -> Tensor:
     """L_smooth of a normal map [C, H, W, 3] over pairs of ``covered`` [C, H, W] pixels."""
-    return _NormalSmooth.apply(normals, covered)
+    return _NormalSmooth.apply(normals.float(), covered).to(normals.dtype)
 
 
 def depth_normal_fused(depth: Tensor, rays: Tensor, normals: Tensor, covered: Tensor, has_normal: Tensor) -> Tensor:
     """L_d2n of z-depth [C, H, W, 1] along camera rays [C, H, W, 3] (z = 1) against normals
     [C, H, W, 3]; a pair counts where both pixels are ``covered`` and its start ``has_normal``."""
     pair_ok = torch.stack([covered & has_normal, covered], dim=-1)  # [C, H, W, 2]: may start / may end a pair
-    return _DepthNormal.apply(depth, rays, normals, pair_ok)
+    return _DepthNormal.apply(depth.float(), rays, normals.float(), pair_ok).to(depth.dtype)
 
 
 def compile_pixel_terms_fused() -> None:

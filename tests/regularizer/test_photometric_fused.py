@@ -112,3 +112,12 @@ def test_one_switch_fuses_every_term_that_has_a_pass():
     assert {name for name, term in terms.items() if term.get("fused")} == {
         "photometric", "normal_cos", "normal_smooth", "depth_normal"}
     assert "fused" not in terms["flatness"]  # a per-Gaussian term: nothing to fuse
+
+
+def test_float64_images_take_the_float32_pass_and_get_float64_gradients():
+    image, target = _pair((1, 20, 30, 3), 5)
+    image64 = image.detach().double().requires_grad_(True)
+    loss = Photometric(fused=True).value(image64, target.double())
+    (grad,) = torch.autograd.grad(loss, image64)
+    assert loss.dtype == grad.dtype == torch.float64
+    assert abs(loss.item() - _kornia_term(image64.detach(), target, 0.2).item()) < 1e-6

@@ -87,3 +87,12 @@ def test_same_bits_at_any_thread_count():
         numba.set_num_threads(before)
     for (v1, g1), (v2, g2) in zip(*results):
         assert torch.equal(v1, v2) and all(torch.equal(a, b) for a, b in zip(g1, g2))
+
+
+@pytest.mark.parametrize("term", TERMS, ids=lambda t: f"{type(t).__name__}-{getattr(t, 'normal_source', '')}")
+def test_float64_maps_take_the_float32_pass_and_get_float64_gradients(term):
+    maps = tuple(m.double() for m in _maps(4))
+    value, grads = _value_and_grads(term, maps)
+    fused_value, fused_grads = _value_and_grads(dataclasses.replace(term, fused=True), maps)
+    assert fused_value.dtype == torch.float64 and all(g.dtype == torch.float64 for g in fused_grads)
+    assert abs(fused_value.item() - value.item()) <= 1e-6 * max(1.0, abs(value.item()))
