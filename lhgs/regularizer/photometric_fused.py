@@ -85,23 +85,34 @@ def _along_row(src, dst, taps, lo, hi, ptr, idx, weight):
         dst[c] = acc
 
 
+@numba.njit(cache=True, inline="always")
+def _down_columns(maps, p, i, ptr, idx, weight, out):
+    """out [K, W] = row i of the band operator along the columns of each map [K, P, H, W], plane p."""
+    out[:] = 0.0
+    for e in range(ptr[i], ptr[i + 1]):
+        r, w = idx[e], weight[e]
+        for k in range(maps.shape[0]):
+            src, dst = maps[k, p, r], out[k]
+            for c in range(dst.shape[0]):
+                dst[c] += w * src[c]
+
+
 @numba.njit(cache=True, parallel=True)
 def _forward(x, y, v_ptr, v_idx, v_w, h_taps, h_lo, h_hi, h_ptr, h_idx, h_w, eps, d_mu, d_xx, d_xy, ssim_rows,
              l1_rows):
     """x, y [P, H, W] planes; fills the SSIM derivative maps d_* [P, H, W] and per-row sums [P*H]."""
     P, H, W = x.shape
+    products = np.empty((5, P, H, W), dtype=np.float32)  # the five moments' integrands: x, y, x², y², xy
     for job in numba.prange(P * H):
         p, i = job // H, job % H
-        vert = np.zeros((5, W), dtype=np.float32)
-        for e in range(v_ptr[i], v_ptr[i + 1]):
-            r, w = v_idx[e], v_w[e]
-            for c in range(W):
-                a, b = x[p, r, c], y[p, r, c]
-                vert[0, c] += w * a
-                vert[1, c] += w * b
-                vert[2, c] += w * (a * a)
-                vert[3, c] += w * (b * b)
-                vert[4, c] += w * (a * b)
+        for c in range(W):
+            a, b = x[p, i, c], y[p, i, c]
+            products[0, p, i, c], products[1, p, i, c] = a, b
+            products[2, p, i, c], products[3, p, i, c], products[4, p, i, c] = a * a, b * b, a * b
+    for job in numba.prange(P * H):
+        p, i = job // H, job % H
+        vert = np.empty((5, W), dtype=np.float32)
+        _down_columns(products, p, i, v_ptr, v_idx, v_w, vert)
         mom = np.empty((5, W), dtype=np.float32)
         for q in range(5):
             _along_row(vert[q], mom[q], h_taps, h_lo, h_hi, h_ptr, h_idx, h_w)
@@ -141,24 +152,17 @@ def _backward(x, y, d_mu, d_xx, d_xy, v_ptr, v_idx, v_w, h_taps, h_lo, h_hi, h_p
         _along_row(d_xy[p, i], across[2, p, i], h_taps, h_lo, h_hi, h_ptr, h_idx, h_w)
     for job in numba.prange(P * H):
         p, i = job // H, job % H
-        back = np.zeros((3, W), dtype=np.float32)
-        for e in range(v_ptr[i], v_ptr[i + 1]):
-            r, w = v_idx[e], v_w[e]
-            for c in range(W):
-                back[0, c] += w * across[0, p, r, c]
-                back[1, c] += w * across[1, p, r, c]
-                back[2, c] += w * across[2, p, r, c]
+        back = np.empty((3, W), dtype=np.float32)
+        _down_columns(across, p, i, v_ptr, v_idx, v_w, back)
         for c in range(W):
             a, b = x[p, i, c], y[p, i, c]
-            diff = a - b
-            sign = np.float32(1.0) if diff > 0 else (np.float32(-1.0) if diff < 0 else np.float32(0.0))
-            grad[p, i, c] = k_ssim * (back[0, c] + _TWO * a * back[1, c] + b * back[2, c]) + k_l1 * sign
+            grad[p, i, c] = k_ssim * (back[0, c] + _TWO * a * back[1, c] + b * back[2, c]) + k_l1 * np.sign(a - b)
 
 
 def _planes(images: Tensor) -> Tensor:
-    """[C, H, W, 3] display colours -> [C*3, H, W] contiguous planes (rows contiguous for the passes)."""
+    """[C, H, W, 3] display colours -> [C*3, H, W] planes (``kernel_arrays`` makes their rows contiguous)."""
     c, h, w, k = images.shape
-    return images.detach().float().permute(0, 3, 1, 2).reshape(c * k, h, w).contiguous()
+    return images.permute(0, 3, 1, 2).reshape(c * k, h, w)
 
 
 class _FusedPhotometric(torch.autograd.Function):
@@ -166,7 +170,7 @@ class _FusedPhotometric(torch.autograd.Function):
     def forward(ctx, image: Tensor, target: Tensor, ssim_lambda: float, eps: float) -> Tensor:
         x, y = kernel_arrays(_planes(image), _planes(target))
         P, H, W = x.shape
-        v_taps, _, _, v_ptr, v_idx, v_w = band(H, False)
+        _, _, _, v_ptr, v_idx, v_w = band(H, False)
         h_taps, h_lo, h_hi, h_ptr, h_idx, h_w = band(W, False)
         d_mu, d_xx, d_xy = (np.empty_like(x) for _ in range(3))
         ssim_rows, l1_rows = np.empty(P * H), np.empty(P * H)

@@ -26,11 +26,6 @@ from lhgs.render.kernel_inputs import kernel_arrays
 _ONE = np.float32(1.0)
 
 
-@numba.njit(cache=True, inline="always")
-def _sign(v):
-    return np.float32(1.0) if v > 0 else (np.float32(-1.0) if v < 0 else np.float32(0.0))
-
-
 def _mean(row_sums: np.ndarray, row_counts: np.ndarray) -> tuple[float, int]:
     """Sum of the rows' sums in row order over the pairs counted (1 at least, as ``masked_mean``)."""
     count = int(row_counts.sum())
@@ -113,13 +108,13 @@ def _smooth_backward(normals, covered, kx, ky, grad):
                 g = np.float32(0.0)
                 if covered[c, i, j]:
                     if j > 0 and covered[c, i, j - 1]:
-                        g += kx * _sign(here[a] - normals[c, i, j - 1, a])
+                        g += kx * np.sign(here[a] - normals[c, i, j - 1, a])
                     if j + 1 < W and covered[c, i, j + 1]:
-                        g -= kx * _sign(normals[c, i, j + 1, a] - here[a])
+                        g -= kx * np.sign(normals[c, i, j + 1, a] - here[a])
                     if i > 0 and covered[c, i - 1, j]:
-                        g += ky * _sign(here[a] - normals[c, i - 1, j, a])
+                        g += ky * np.sign(here[a] - normals[c, i - 1, j, a])
                     if i + 1 < H and covered[c, i + 1, j]:
-                        g -= ky * _sign(normals[c, i + 1, j, a] - here[a])
+                        g -= ky * np.sign(normals[c, i + 1, j, a] - here[a])
                 grad[c, i, j, a] = g
 
 
@@ -166,7 +161,7 @@ def _d2n_backward(depth, rays, normals, pair_ok, kx, ky, grad_depth, grad_normal
             for di, dj, k in ((0, 1, kx), (1, 0, ky)):
                 i2, j2 = i + di, j + dj
                 if pair_ok[c, i, j, 0] and i2 < H and j2 < W and pair_ok[c, i2, j2, 1]:
-                    s = k * _sign(_offset(depth, rays, normals, c, i, j, i2, j2))
+                    s = k * np.sign(_offset(depth, rays, normals, c, i, j, i2, j2))
                     g -= s * (rays[c, i, j, 0] * normals[c, i, j, 0] + rays[c, i, j, 1] * normals[c, i, j, 1]
                               + rays[c, i, j, 2] * normals[c, i, j, 2])
                     if want_normals:
@@ -178,7 +173,7 @@ def _d2n_backward(depth, rays, normals, pair_ok, kx, ky, grad_depth, grad_normal
             for di, dj, k in ((0, 1, kx), (1, 0, ky)):
                 i0, j0 = i - di, j - dj
                 if i0 >= 0 and j0 >= 0 and pair_ok[c, i0, j0, 0] and pair_ok[c, i, j, 1]:
-                    s = k * _sign(_offset(depth, rays, normals, c, i0, j0, i, j))
+                    s = k * np.sign(_offset(depth, rays, normals, c, i0, j0, i, j))
                     g += s * (rays[c, i, j, 0] * normals[c, i0, j0, 0] + rays[c, i, j, 1] * normals[c, i0, j0, 1]
                               + rays[c, i, j, 2] * normals[c, i0, j0, 2])
             grad_depth[c, i, j, 0] = g
