@@ -55,7 +55,9 @@ class Model(Protocol):
 
     def active_sh_degree(self, paper_step: float) -> int: ...
 
-    def step(self) -> None: ...
+    def step(self, visible: Tensor | None = None) -> None:
+        """One optimiser step; ``visible`` [N] bool: the Gaussians the step's views saw (None: not
+        known), which a model with visible-only Adam alone updates."""
 
     def zero_grad(self) -> None: ...
 

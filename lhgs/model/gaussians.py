@@ -8,9 +8,10 @@ from dataclasses import dataclass
 import torch
 from torch import Tensor
 
-from lhgs.config import require_positive
+from lhgs.config import neutral_field, require_positive
 from lhgs.init.gaussians import GaussianParams
 from lhgs.model.base import Renderables
+from lhgs.model.visible_adam import RowRuns, VisibleAdam, compile_visible_adam
 from lhgs.registry import register
 from lhgs.render.colour.normals import camera_centres
 from lhgs.render.colour.sh_fused import sh_colors
@@ -38,6 +39,9 @@ class OptimConfig:
     eps: float = 1e-15
     # One SH degree more every this many paper steps, up to the model's degree (3DGS: 1000).
     sh_degree_interval: int = 1000
+    # Advance Adam only for the Gaussians the step's views saw (gsplat's visible_adam): less
+    # memory traffic, other results, so an option with its own study. lhgs.model.visible_adam.
+    visible_adam: bool = neutral_field(False)
 
     def validate(self) -> None:
         require_positive(self, "means_lr", "means_lr_final", "scales_lr", "quats_lr", "opacities_lr", "sh0_lr",
@@ -69,9 +73,12 @@ class GaussianModel:
         self.scene_scale = scene_scale
         self.sh_degree = sh_degree
         lrs = self.base_lrs()
+        if optim.visible_adam:
+            compile_visible_adam()  # here, before the run's clock starts
         # fused Adam runs all of a tensor's update in one compiled pass on the CPU too.
         self.optimizers = {
-            name: torch.optim.Adam([{"params": [p], "lr": lrs[name], "name": name}], eps=optim.eps, fused=True)
+            name: (VisibleAdam([{"params": [p], "lr": lrs[name], "name": name}], eps=optim.eps) if optim.visible_adam
+                   else torch.optim.Adam([{"params": [p], "lr": lrs[name], "name": name}], eps=optim.eps, fused=True))
             for name, p in params.items()
         }
 
@@ -162,9 +169,10 @@ class GaussianModel:
         for opt in self.optimizers.values():
             opt.zero_grad(set_to_none=True)
 
-    def step(self) -> None:
+    def step(self, visible: Tensor | None = None) -> None:
+        rows = RowRuns.of(visible, len(self)) if self.optim_cfg.visible_adam else None
         for opt in self.optimizers.values():
-            opt.step()
+            opt.step(rows) if rows is not None else opt.step()
 
     def state_dict(self) -> dict[str, Tensor]:
         return {k: v.detach().clone() for k, v in self.params.items()}

@@ -109,6 +109,8 @@ def build_modules(cfg: TrainConfig, source: str = UNKNOWN_SOURCE) -> Modules:
         if cfg.fused_losses and hasattr(terms[name], "fused"):
             terms[name] = dataclasses.replace(terms[name], fused=True)
     model = cfg.model["name"]
+    if cfg.optim.visible_adam and model != "gaussians":
+        raise ConfigError(source, "optim.visible_adam", f"works on model 'gaussians', not on model {model!r}")
     for key, entry in [("strategy", slots["strategy"])] + [(f"regularizer.{n}", t) for n, t in terms.items()]:
         works_on = getattr(entry, "models", None)
         if works_on is not None and model not in works_on:

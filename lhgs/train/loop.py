@@ -18,7 +18,7 @@ import torch
 
 from lhgs.context.cameras import Cameras
 from lhgs.context.clock import Clock
-from lhgs.context.render import Needs, RenderCall
+from lhgs.context.render import Needs, Render, RenderCall
 from lhgs.context.setup import SetupContext
 from lhgs.context.step import Priors, StepContext
 from lhgs.data import scene_scale
@@ -107,7 +107,7 @@ def train(capture: Capture, cfg: TrainConfig, on_curve: CurveHook | None = None,
         watch.lap("loss")
         loss.backward()
         watch.lap("backward")
-        model.step()
+        model.step(_seen(render))
         for opt in aux_optims:
             opt.step()
         watch.lap("optimizer")
@@ -145,6 +145,12 @@ def _step_named(step: int, model: Model, viewmats: torch.Tensor | None = None) -
 def _photometric(modules: Modules) -> Photometric:
     """The run's photometric term, or the default one where a method trains without it."""
     return modules.regularizers.get("photometric", Photometric())
+
+
+def _seen(render: Render) -> torch.Tensor | None:
+    """[N] bool: the Gaussians some view of the step saw; None for a model rendered in groups."""
+    visible = render.meta.get("visible")
+    return None if visible is None else visible.any(dim=0)
 
 
 def _priors(views: ViewSet, ids: torch.Tensor) -> Priors:
