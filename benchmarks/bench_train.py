@@ -58,12 +58,15 @@ def step_config(method: str, backend: str, steps: int, extra: tuple[str, ...] = 
 
 # "sh0": the SH degree held at 0 all run (the table still holds degree 3, so the optimizers
 # do the same work), as OpenSplat trains its first 1000 steps: the like-for-like step against it.
-# "fused": every loss term with a compiled pass uses it (an option; its own study decides it).
-VARIANTS = {"": (), "sh0": ("optim.sh_degree_interval=1000000",), "fused": ("fused_losses=true",)}
+# "fused": every loss term with a compiled pass uses it; "visible": Adam only for the Gaussians in
+# view (options, each decided by its own study).
+VARIANTS = {"": (), "sh0": ("optim.sh_degree_interval=1000000",), "fused": ("fused_losses=true",),
+            "visible": ("optim.visible_adam=true",), "fused+visible": ("fused_losses=true", "optim.visible_adam=true")}
 
 
 @pytest.mark.parametrize("method,variant", [("3dgs", ""), ("lighthousegs", ""), ("3dgs", "sh0"), ("3dgs", "fused"),
-                                            ("lighthousegs", "fused")])
+                                            ("lighthousegs", "fused"), ("3dgs", "visible"), ("lighthousegs", "visible"),
+                                            ("3dgs", "fused+visible"), ("lighthousegs", "fused+visible")])
 def test_full_step_cpu(benchmark, capture, method, variant):
     cfg = step_config(method, "cpu", STEPS, VARIANTS[variant])
     trained = benchmark.pedantic(lambda: train(capture, cfg), rounds=3, iterations=1)

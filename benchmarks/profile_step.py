@@ -30,7 +30,8 @@ KERNELS = {
     "_NormalSmooth": "normal_smooth term (fused)",
     "_DepthNormal": "depth_normal term (fused)",
 }
-ADAM = ("aten::_fused_adam_", "Optimizer.step#Adam.step", "Optimizer.zero_grad#Adam.zero_grad")
+ADAM = ("aten::_fused_adam_", "Optimizer.step#Adam.step", "Optimizer.zero_grad#Adam.zero_grad",
+        "Optimizer.step#VisibleAdam.step", "Optimizer.zero_grad#VisibleAdam.zero_grad")
 MATMUL = ("aten::mm", "aten::bmm", "aten::addmm")
 WARM_STEPS = 5  # steps before the profiler records (its wait and warm-up)
 SMALL_OPS = "other ATen ops"
@@ -81,7 +82,7 @@ def _row(key: str) -> str:
     if base in KERNELS:
         return f"{KERNELS[base]} {'backward' if base != key else 'forward'}"
     if key in ADAM:
-        return "Adam (fused kernel and Python step)"
+        return "Adam (fused or visible-only kernel and Python step)"
     if key in MATMUL:
         return "matrix products (SSIM's band matrices, 4x4 poses)"
     if key.startswith("aten::"):

@@ -11,7 +11,7 @@ from torch import Tensor
 from lhgs.config import neutral_field, require_positive
 from lhgs.init.gaussians import GaussianParams
 from lhgs.model.base import Renderables
-from lhgs.model.visible_adam import RowRuns, VisibleAdam, compile_visible_adam
+from lhgs.model.visible_adam import RowRuns, VisibleAdam, compile_visible_adam, step_visible
 from lhgs.registry import register
 from lhgs.render.colour.normals import camera_centres
 from lhgs.render.colour.sh_fused import sh_colors
@@ -74,7 +74,7 @@ class GaussianModel:
         self.sh_degree = sh_degree
         lrs = self.base_lrs()
         if optim.visible_adam:
-            compile_visible_adam()  # here, before the run's clock starts
+            compile_visible_adam(len(params))  # here, before the run's clock starts
         # fused Adam runs all of a tensor's update in one compiled pass on the CPU too.
         self.optimizers = {
             name: (VisibleAdam([{"params": [p], "lr": lrs[name], "name": name}], eps=optim.eps) if optim.visible_adam
@@ -170,9 +170,11 @@ class GaussianModel:
             opt.zero_grad(set_to_none=True)
 
     def step(self, visible: Tensor | None = None) -> None:
-        rows = RowRuns.of(visible, len(self)) if self.optim_cfg.visible_adam else None
+        if self.optim_cfg.visible_adam:
+            step_visible(list(self.optimizers.values()), RowRuns.of(visible, len(self)))
+            return
         for opt in self.optimizers.values():
-            opt.step(rows) if rows is not None else opt.step()
+            opt.step()
 
     def state_dict(self) -> dict[str, Tensor]:
         return {k: v.detach().clone() for k, v in self.params.items()}

@@ -66,19 +66,21 @@ def _runs(mask, longest):
 
 
 @numba.njit(cache=True, parallel=True)
-def _adam_runs(param, grad, exp_avg, exp_avg_sq, width, starts, ends, step_size, coef1, beta2, coef2, eps,
-               bias_correction2_sqrt):
-    """Adam on the rows [starts[k], ends[k]) of the flat float32 arrays of rows of ``width``
-    elements, in place.
+def _adam_tasks(params, grads, exp_avgs, exp_avg_sqs, tasks, scalars):
+    """Adam in place on the elements [lo, hi) of array ``a`` for each task (a, lo, hi) of ``tasks``
+    [T, 3] int64, over tuples of flat float32 arrays (one per tensor); ``scalars`` [A, 6] float32
+    holds each array's step size, 1 - beta1, beta2, 1 - beta2, eps and sqrt of bias correction 2.
 
-    The scalars are float32 and the operations torch's CPU kernel's, in its order, but with no
-    fused multiply-add: torch's moments take one where the CPU has it, so the two differ by an
-    ulp or so, while this pass gives the same bits on every CPU. Each run is one loop over
-    views that start at it, so every index is non-negative (numba wraps negative indices, a
-    branch per load that keeps a loop scalar) and the compiler vectorises it."""
-    for k in numba.prange(starts.shape[0]):
-        lo, hi = starts[k] * width, ends[k] * width
-        p, g, m, v = param[lo:hi], grad[lo:hi], exp_avg[lo:hi], exp_avg_sq[lo:hi]
+    The operations are torch's CPU kernel's, in its order, but with no fused multiply-add: torch's
+    moments take one where the CPU has it, so the two differ by an ulp or so, while this pass
+    gives the same bits on every CPU. Each task is one loop over views that start at it, so every
+    index is non-negative (numba wraps negative indices, a branch per load that keeps a loop
+    scalar) and the compiler vectorises it."""
+    for t in numba.prange(tasks.shape[0]):
+        a, lo, hi = tasks[t, 0], tasks[t, 1], tasks[t, 2]
+        step_size, coef1, beta2, coef2, eps, bias_correction2_sqrt = (
+            scalars[a, 0], scalars[a, 1], scalars[a, 2], scalars[a, 3], scalars[a, 4], scalars[a, 5])
+        p, g, m, v = params[a][lo:hi], grads[a][lo:hi], exp_avgs[a][lo:hi], exp_avg_sqs[a][lo:hi]
         for i in range(hi - lo):
             m[i] = m[i] + coef1 * (g[i] - m[i])
             v[i] = v[i] * beta2 + coef2 * g[i] * g[i]
@@ -86,8 +88,8 @@ def _adam_runs(param, grad, exp_avg, exp_avg_sq, width, starts, ends, step_size,
 
 
 class VisibleAdam(torch.optim.Optimizer):
-    """Adam over single-tensor groups of rows ([N, ...] float32 on the CPU) whose ``step(rows)``
-    updates only the rows ``rows`` (every row where it is None).
+    """Adam over single-tensor groups of rows ([N, ...] float32) whose ``step(rows)`` updates only
+    the rows ``rows`` (every row where it is None).
 
     The state keeps torch's Adam layout (``step``, ``exp_avg``, ``exp_avg_sq``), so parameter
     surgery (``lhgs.model.surgery``) handles both optimisers alike."""
@@ -97,6 +99,11 @@ class VisibleAdam(torch.optim.Optimizer):
 
     @torch.no_grad()
     def step(self, rows: RowRuns | None = None) -> None:  # type: ignore[override]
+        step_visible([self], rows)
+
+    def advance(self) -> list[tuple[dict, dict]]:
+        """Count one step on every group with a gradient; returns those (group, state) pairs."""
+        out = []
         for group in self.param_groups:
             (param,) = group["params"]
             if param.grad is None:
@@ -106,21 +113,46 @@ class VisibleAdam(torch.optim.Optimizer):
                 state.update(step=torch.tensor(0.0), exp_avg=torch.zeros_like(param),
                              exp_avg_sq=torch.zeros_like(param))
             state["step"] += 1
-            tensors = (param.detach(), param.grad.contiguous(), state["exp_avg"], state["exp_avg_sq"])
-            scalars = _scalars(group, float(state["step"]))
-            if param.device.type != "cpu":
-                _adam_masked(*tensors, None if rows is None else rows.mask, scalars)
-                continue
-            runs = rows or RowRuns.of(None, len(param))
-            _adam_runs(*(t.reshape(-1).numpy() for t in tensors), param[0].numel() if len(param) else 0,
-                       runs.starts, runs.ends, *scalars)
+            out.append((group, state))
+        return out
 
 
-def _adam_masked(param: Tensor, grad: Tensor, exp_avg: Tensor, exp_avg_sq: Tensor, mask: Tensor | None,
-                 scalars: tuple[np.float32, ...]) -> None:
-    """The same update in torch ops, in place, for tensors on a GPU: rows ``mask`` [N] bool (every
-    row where None) are gathered, updated and written back."""
-    step_size, coef1, beta2, coef2, eps, bias_correction2_sqrt = (float(x) for x in scalars)
+@torch.no_grad()
+def step_visible(optimizers: list[VisibleAdam], rows: RowRuns | None) -> None:
+    """One step of every optimiser of ``optimizers`` on the rows ``rows`` (every row where None): one
+    compiled pass for all their tensors on the CPU (a model's six parameters share one launch)."""
+    arrays, scalars, runs = [], [], []
+    for group, state in (pair for opt in optimizers for pair in opt.advance()):
+        param = group["params"][0]
+        # view(-1) refuses a tensor it would have to copy: the update is written in place
+        tensors = (param.detach().view(-1), param.grad.contiguous().view(-1), state["exp_avg"].view(-1),
+                   state["exp_avg_sq"].view(-1))
+        width = param[0].numel() if len(param) else 0
+        if param.device.type != "cpu":
+            if param.numel():
+                _adam_masked(*tensors, width, None if rows is None else rows.mask, _scalars(group, state))
+            continue
+        arrays.append(tuple(t.numpy() for t in tensors))
+        scalars.append(_scalars(group, state))
+        runs.append((rows or RowRuns.of(None, len(param)), width))
+    if arrays:
+        _adam_tasks(*zip(*arrays), _tasks(runs), np.array(scalars, dtype=np.float32))
+
+
+def _tasks(runs_and_widths: list[tuple[RowRuns, int]]) -> np.ndarray:
+    """[T, 3] int64: (array, first element, end element) of every run of rows of array ``a``, whose
+    rows are ``width`` elements, for each (runs, width) in ``runs_and_widths``."""
+    return np.concatenate([np.stack([np.full_like(runs.starts, a), runs.starts * w, runs.ends * w], axis=1)
+                           for a, (runs, w) in enumerate(runs_and_widths) if w]
+                          or [np.zeros((0, 3), dtype=np.int64)])
+
+
+def _adam_masked(param: Tensor, grad: Tensor, exp_avg: Tensor, exp_avg_sq: Tensor, width: int,
+                 mask: Tensor | None, scalars: tuple[float, ...]) -> None:
+    """The same update in torch ops, in place, for flat tensors of rows of ``width`` elements on a
+    GPU: the rows ``mask`` [N] bool (every row where None) are gathered, updated and written back."""
+    step_size, coef1, beta2, coef2, eps, bias_correction2_sqrt = (float(np.float32(x)) for x in scalars)
+    param, grad, exp_avg, exp_avg_sq = (t.view(-1, width) for t in (param, grad, exp_avg, exp_avg_sq))
     rows = slice(None) if mask is None else mask.nonzero().squeeze(1)
     g, m, v = grad[rows], exp_avg[rows], exp_avg_sq[rows]
     m = m + coef1 * (g - m)
@@ -129,16 +161,21 @@ def _adam_masked(param: Tensor, grad: Tensor, exp_avg: Tensor, exp_avg_sq: Tenso
     param[rows] = param[rows] - step_size * m / (torch.sqrt(v) / bias_correction2_sqrt + eps)
 
 
-def _scalars(group: dict, step: float) -> tuple[np.float32, ...]:
-    """The kernel's scalars, formed in float64 and rounded once, as torch's Adam forms them."""
+def _scalars(group: dict, state: dict) -> tuple[float, ...]:
+    """The kernel's scalars in float64 (rounded once to float32 where used), as torch's Adam forms
+    them: step size, 1 - beta1, beta2, 1 - beta2, eps, sqrt of bias correction 2."""
+    step = float(state["step"])
     beta1, beta2 = group["betas"]
     step_size = group["lr"] / (1.0 - beta1 ** step)
-    return tuple(np.float32(x) for x in (step_size, 1.0 - beta1, beta2, 1.0 - beta2, group["eps"],
-                                         math.sqrt(1.0 - beta2 ** step)))
+    return step_size, 1.0 - beta1, beta2, 1.0 - beta2, group["eps"], math.sqrt(1.0 - beta2 ** step)
 
 
-def compile_visible_adam() -> None:
-    """Compile (or load from numba's cache) the update before a run's clock starts."""
-    p = torch.zeros(2, 3, requires_grad=True)
-    p.grad = torch.ones(2, 3)
-    VisibleAdam([{"params": [p], "lr": 1e-3}], eps=1e-15).step(RowRuns.of(torch.tensor([True, False]), 2))
+def compile_visible_adam(n_tensors: int) -> None:
+    """Compile (or load from numba's cache) the update of ``n_tensors`` tensors at once (the pass is
+    typed by its number of arrays) before a run's clock starts."""
+    optimizers = []
+    for _ in range(n_tensors):
+        p = torch.zeros(2, 3, requires_grad=True)
+        p.grad = torch.ones(2, 3)
+        optimizers.append(VisibleAdam([{"params": [p], "lr": 1e-3}], eps=1e-15))
+    step_visible(optimizers, RowRuns.of(torch.tensor([True, False]), 2))

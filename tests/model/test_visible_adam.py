@@ -4,6 +4,11 @@ count (a closed form); the update is the same at any thread count; surgery carri
 
 from __future__ import annotations
 
+import json
+import subprocess
+import sys
+import textwrap
+
 import numba
 import numpy as np
 import pytest
@@ -165,7 +170,41 @@ def test_the_gpu_form_is_the_cpu_pass_in_torch_ops():
     for step, grad in enumerate(_grads(shape, 10), start=1):
         ours.grad = grad
         opt.step(RowRuns.of(visible, 400))
-        _adam_masked(other, grad, state["exp_avg"], state["exp_avg_sq"], visible,
-                     _scalars(opt.param_groups[0], float(step)))
+        _adam_masked(other.view(-1), grad.view(-1), state["exp_avg"].view(-1), state["exp_avg_sq"].view(-1), 4,
+                     visible, _scalars(opt.param_groups[0], {"step": step}))
     torch.testing.assert_close(other, ours.detach(), rtol=1e-6, atol=1e-6)
     assert torch.equal(other[~visible], ours.detach()[~visible])
+
+
+# In a fresh interpreter: build a model with visible-only Adam (which compiles before the clock),
+# then step it as the loop does; print the passes' numbers of compiled signatures after each.
+_PROBE = textwrap.dedent("""
+    import json
+    from lhgs import numerics  # before torch, as every entry point
+    import torch
+    numerics.apply_runtime()
+    from lhgs.init.gaussians import GaussianParams
+    from lhgs.model import visible_adam
+    from lhgs.model.gaussians import GaussianModel, OptimConfig
+    g = torch.Generator().manual_seed(0)
+    n = 300
+    start = GaussianParams(means=torch.randn(n, 3, generator=g), quats=torch.randn(n, 4, generator=g),
+                           scales=torch.full((n, 3), 0.1), opacities=torch.full((n,), 0.5),
+                           sh0=torch.randn(n, 1, 3, generator=g), shN=torch.randn(n, 15, 3, generator=g))
+    model = GaussianModel.from_params(start, OptimConfig(visible_adam=True), scene_scale=1.0)
+    kernels = {"tasks": visible_adam._adam_tasks, "runs": visible_adam._runs}
+    warmed = {k: len(d.signatures) for k, d in kernels.items()}
+    for _ in range(2):
+        for p in model.params.values():
+            p.grad = torch.randn(p.shape, generator=g)
+        model.step(torch.rand(n, generator=g) < 0.3)
+    after = {k: len(d.signatures) for k, d in kernels.items()}
+    print(json.dumps({"warmed": warmed, "after": after}))
+""")
+
+
+def test_the_model_compiles_its_pass_before_the_clock_and_a_step_compiles_nothing():
+    out = subprocess.run([sys.executable, "-c", _PROBE], capture_output=True, text=True, check=True).stdout
+    found = json.loads(out.strip().splitlines()[-1])
+    assert found["warmed"] == {"tasks": 1, "runs": 1}
+    assert found["after"] == found["warmed"], "a step compiled a specialisation the warm-up did not"
