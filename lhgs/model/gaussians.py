@@ -42,8 +42,13 @@ class OptimConfig:
     # Advance Adam only for the Gaussians the step's views saw (gsplat's visible_adam): less
     # memory traffic, other results, so an option with its own study. lhgs.model.visible_adam.
     visible_adam: bool = neutral_field(False)
+    # With visible_adam: also advance every row of the parameters a per-Gaussian loss term gives a
+    # gradient out of view (LighthouseGS's flatness: every scale), as plain Adam does.
+    visible_adam_terms: bool = neutral_field(False)
 
     def validate(self) -> None:
+        if self.visible_adam_terms and not self.visible_adam:
+            raise ValueError("visible_adam_terms = true needs visible_adam = true")
         require_positive(self, "means_lr", "means_lr_final", "scales_lr", "quats_lr", "opacities_lr", "sh0_lr",
                          "shN_lr", "eps", "sh_degree_interval")
 
@@ -169,9 +174,12 @@ class GaussianModel:
         for opt in self.optimizers.values():
             opt.zero_grad(set_to_none=True)
 
-    def step(self, visible: Tensor | None = None) -> None:
-        if self.optim_cfg.visible_adam:
-            step_visible(list(self.optimizers.values()), RowRuns.of(visible, len(self)))
+    def step(self, visible: Tensor | None = None, every_row: frozenset[str] = frozenset()) -> None:
+        cfg = self.optim_cfg
+        if cfg.visible_adam:
+            seen = RowRuns.of(visible, len(self))
+            every = every_row if cfg.visible_adam_terms else frozenset()
+            step_visible(list(self.optimizers.values()), [None if name in every else seen for name in self.optimizers])
             return
         for opt in self.optimizers.values():
             opt.step()

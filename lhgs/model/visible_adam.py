@@ -99,7 +99,7 @@ class VisibleAdam(torch.optim.Optimizer):
 
     @torch.no_grad()
     def step(self, rows: RowRuns | None = None) -> None:  # type: ignore[override]
-        step_visible([self], rows)
+        step_visible([self], [rows])
 
     def advance(self) -> list[tuple[dict, dict]]:
         """Count one step on every group with a gradient; returns those (group, state) pairs."""
@@ -118,11 +118,11 @@ class VisibleAdam(torch.optim.Optimizer):
 
 
 @torch.no_grad()
-def step_visible(optimizers: list[VisibleAdam], rows: RowRuns | None) -> None:
-    """One step of every optimiser of ``optimizers`` on the rows ``rows`` (every row where None): one
-    compiled pass for all their tensors on the CPU (a model's six parameters share one launch)."""
+def step_visible(optimizers: list[VisibleAdam], rows: list[RowRuns | None]) -> None:
+    """One step of each optimiser of ``optimizers`` on its rows ``rows[i]`` (every row where None):
+    one compiled pass for all their tensors on the CPU (a model's six parameters share a launch)."""
     arrays, scalars, runs = [], [], []
-    for group, state in (pair for opt in optimizers for pair in opt.advance()):
+    for group, state, own in ((g, s, r) for opt, r in zip(optimizers, rows, strict=True) for g, s in opt.advance()):
         param = group["params"][0]
         # view(-1) refuses a tensor it would have to copy: the update is written in place
         tensors = (param.detach().view(-1), param.grad.contiguous().view(-1), state["exp_avg"].view(-1),
@@ -130,11 +130,11 @@ def step_visible(optimizers: list[VisibleAdam], rows: RowRuns | None) -> None:
         width = param[0].numel() if len(param) else 0
         if param.device.type != "cpu":
             if param.numel():
-                _adam_masked(*tensors, width, None if rows is None else rows.mask, _scalars(group, state))
+                _adam_masked(*tensors, width, None if own is None else own.mask, _scalars(group, state))
             continue
         arrays.append(tuple(t.numpy() for t in tensors))
         scalars.append(_scalars(group, state))
-        runs.append((rows or RowRuns.of(None, len(param)), width))
+        runs.append((own or RowRuns.of(None, len(param)), width))
     if arrays:
         _adam_tasks(*zip(*arrays), _tasks(runs), np.array(scalars, dtype=np.float32))
 
@@ -178,4 +178,4 @@ def compile_visible_adam(n_tensors: int) -> None:
         p = torch.zeros(2, 3, requires_grad=True)
         p.grad = torch.ones(2, 3)
         optimizers.append(VisibleAdam([{"params": [p], "lr": 1e-3}], eps=1e-15))
-    step_visible(optimizers, RowRuns.of(torch.tensor([True, False]), 2))
+    step_visible(optimizers, [RowRuns.of(torch.tensor([True, False]), 2)] * n_tensors)

@@ -30,6 +30,8 @@ OPACITY_SPLIT = 0.2
 class DNShape:
     # Reads per-Gaussian parameters: only explicit Gaussians (train.config checks the composition).
     models: ClassVar[tuple[str, ...]] = ("gaussians",)
+    # The parameters it gives a gradient on every Gaussian, in view or not (visible-only Adam).
+    rows_out_of_view: ClassVar[tuple[str, ...]] = ("scales", "opacities")
     # The sum's own weight: its parts carry DNGaussian's weights below.
     weight: float = 1.0
     shape_weight: float = 1e-3

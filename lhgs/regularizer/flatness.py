@@ -22,6 +22,8 @@ from lhgs.registry import register
 class Flatness:
     # Reads per-Gaussian parameters: only explicit Gaussians (train.config checks the composition).
     models: ClassVar[tuple[str, ...]] = ("gaussians",)
+    # The parameters it gives a gradient on every Gaussian, in view or not (visible-only Adam).
+    rows_out_of_view: ClassVar[tuple[str, ...]] = ("scales",)
     # λ_normal, shared by the three normal terms (LighthouseGS §3.2).
     weight: float = 0.05
 

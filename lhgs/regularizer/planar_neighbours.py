@@ -83,6 +83,8 @@ class NeighbourhoodTerm:
 
     # Reads per-Gaussian parameters: only explicit Gaussians (train.config checks the composition).
     models: ClassVar[tuple[str, ...]] = ("gaussians",)
+    # The parameters it gives a gradient on Gaussians in view or not (visible-only Adam).
+    rows_out_of_view: ClassVar[tuple[str, ...]] = ("means", "quats", "scales")
     weight: float = 0.0
     # Neighbours per Gaussian (GeoGaussian: 4).
     k: int = 4

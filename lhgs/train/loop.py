@@ -72,6 +72,9 @@ def train(capture: Capture, cfg: TrainConfig, on_curve: CurveHook | None = None,
     aux_optims = [o for o in (modules.pose.optimizer(pose, cfg.steps), modules.tone.optimizer(tone, cfg.steps)) if o]
     strategy = modules.strategy
     state = strategy.initialize_state(setup)
+    # The model parameters some term gives a gradient on Gaussians out of view (visible-only Adam).
+    out_of_view = frozenset(name for term in modules.regularizers.values() if term.weight
+                            for name in getattr(term, "rows_out_of_view", ()))
     clock = Clock(cfg.steps)
     watch = Stopwatch()
     trained = Trained(model, pose, tone, scene, modules.backend, _photometric(modules), scene_scale_m=scale,
@@ -107,7 +110,7 @@ def train(capture: Capture, cfg: TrainConfig, on_curve: CurveHook | None = None,
         watch.lap("loss")
         loss.backward()
         watch.lap("backward")
-        model.step(_seen(render))
+        model.step(_seen(render), out_of_view)
         for opt in aux_optims:
             opt.step()
         watch.lap("optimizer")

@@ -148,6 +148,23 @@ def test_the_model_steps_only_the_gaussians_in_view_and_surgery_keeps_their_mome
         assert not torch.equal(p.detach()[seen], old[seen])
 
 
+def test_with_terms_the_parameters_a_term_reaches_advance_on_every_row():
+    """visible_adam_terms: a parameter some term gives a gradient out of view (flatness: scales)
+    moves on every row; the others stay on the rows in view."""
+    model = model_after_one_step()
+    model = GaussianModel(model.params, OptimConfig(visible_adam=True, visible_adam_terms=True), scene_scale=1.0,
+                          sh_degree=model.sh_degree)
+    before = {k: p.detach().clone() for k, p in model.params.items()}
+    for p in model.params.values():
+        p.grad = torch.ones_like(p)
+    seen = torch.tensor([True, False, False, True, False])
+    model.step(seen, frozenset({"scales"}))
+    assert not torch.equal(model.params["scales"].detach()[~seen], before["scales"][~seen])
+    for name in ("means", "opacities", "shN"):
+        assert torch.equal(model.params[name].detach()[~seen], before[name][~seen])
+        assert not torch.equal(model.params[name].detach()[seen], before[name][seen])
+
+
 def test_the_option_is_checked_against_the_model_and_leaves_ids_alone():
     plain = load_train_config("3dgs", "smoke")
     assert "visible_adam" not in resolved(plain, identity=True)["optim"]
@@ -156,6 +173,9 @@ def test_the_option_is_checked_against_the_model_and_leaves_ids_alone():
     assert resolved(on, identity=True)["optim"]["visible_adam"] is True
     with pytest.raises(ConfigError, match="optim.visible_adam"):
         load_train_config("scaffold_gs", "smoke", ["optim.visible_adam=true"])
+    with pytest.raises(ConfigError, match="visible_adam_terms"):
+        load_train_config("3dgs", "smoke", ["optim.visible_adam_terms=true"])
+    assert "visible_adam_terms" not in resolved(on, identity=True)["optim"]
 
 
 def test_the_gpu_form_is_the_cpu_pass_in_torch_ops():

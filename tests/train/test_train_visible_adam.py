@@ -24,9 +24,9 @@ def test_the_loop_passes_each_steps_visibility_and_the_run_repeats(capture, monk
     seen: list[torch.Tensor] = []
     step = GaussianModel.step
 
-    def recording(self, visible=None):
+    def recording(self, visible=None, every_row=frozenset()):
         seen.append(visible.clone())
-        step(self, visible)
+        step(self, visible, every_row)
 
     monkeypatch.setattr(GaussianModel, "step", recording)
     cfg = load_train_config("3dgs", "smoke", BASE + ["optim.visible_adam=true"])
@@ -39,3 +39,19 @@ def test_the_loop_passes_each_steps_visibility_and_the_run_repeats(capture, monk
     assert all(torch.equal(a[k], b[k]) for k in a)
     assert any(a[k].shape != ref[k].shape or not torch.equal(a[k], ref[k]) for k in a)
     assert all(torch.isfinite(v).all() for v in a.values())
+
+
+def test_the_loop_names_the_parameters_its_terms_reach_out_of_view(capture, monkeypatch):
+    every: list[frozenset] = []
+    step = GaussianModel.step
+
+    def recording(self, visible=None, every_row=frozenset()):
+        every.append(every_row)
+        step(self, visible, every_row)
+
+    monkeypatch.setattr(GaussianModel, "step", recording)
+    train(capture, load_train_config("lighthousegs", "smoke", BASE[:2] + ["steps=2", "optim.visible_adam=true",
+                                                                           "optim.visible_adam_terms=true"]))
+    assert every == [frozenset({"scales"})] * 2  # the flatness term's
+    train(capture, load_train_config("lighthousegs", "smoke", BASE[:2] + ["steps=1", "regularizer.flatness.weight=0"]))
+    assert every[-1] == frozenset()
