@@ -55,10 +55,10 @@ class Model(Protocol):
 
     def active_sh_degree(self, paper_step: float) -> int: ...
 
-    def step(self, visible: Tensor | None = None, every_row: frozenset[str] = frozenset()) -> None:
+    def step(self, visible: Tensor | None = None, out_of_view: frozenset[str] = frozenset()) -> None:
         """One optimiser step; ``visible`` [N] bool: the Gaussians the step's views saw (None: not
-        known), which a model with visible-only Adam alone updates; ``every_row``: the parameters
-        some loss term gives a gradient out of view too."""
+        known), which a model with visible-only Adam alone updates; ``out_of_view``: the parameters
+        some loss term gives a gradient on Gaussians out of view too (its ``rows_out_of_view``)."""
 
     def zero_grad(self) -> None: ...
 

@@ -3,6 +3,7 @@ Adam per parameter. Every view renders the same Gaussians."""
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import torch
@@ -81,11 +82,9 @@ class GaussianModel:
         if optim.visible_adam:
             compile_visible_adam(len(params))  # here, before the run's clock starts
         # fused Adam runs all of a tensor's update in one compiled pass on the CPU too.
-        self.optimizers = {
-            name: (VisibleAdam([{"params": [p], "lr": lrs[name], "name": name}], eps=optim.eps) if optim.visible_adam
-                   else torch.optim.Adam([{"params": [p], "lr": lrs[name], "name": name}], eps=optim.eps, fused=True))
-            for name, p in params.items()
-        }
+        adam = VisibleAdam if optim.visible_adam else functools.partial(torch.optim.Adam, fused=True)
+        self.optimizers = {name: adam([{"params": [p], "lr": lrs[name], "name": name}], eps=optim.eps)
+                           for name, p in params.items()}
 
     @classmethod
     def from_params(cls, init: GaussianParams, optim: OptimConfig, scene_scale: float) -> GaussianModel:
@@ -174,11 +173,11 @@ class GaussianModel:
         for opt in self.optimizers.values():
             opt.zero_grad(set_to_none=True)
 
-    def step(self, visible: Tensor | None = None, every_row: frozenset[str] = frozenset()) -> None:
+    def step(self, visible: Tensor | None = None, out_of_view: frozenset[str] = frozenset()) -> None:
         cfg = self.optim_cfg
         if cfg.visible_adam:
             seen = RowRuns.of(visible, len(self))
-            every = every_row if cfg.visible_adam_terms else frozenset()
+            every = out_of_view if cfg.visible_adam_terms else frozenset()
             step_visible(list(self.optimizers.values()), [None if name in every else seen for name in self.optimizers])
             return
         for opt in self.optimizers.values():

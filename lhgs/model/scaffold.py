@@ -256,7 +256,7 @@ class ScaffoldModel:
     def active_sh_degree(self, paper_step: float) -> int:
         return 0  # colours come from the colour MLP
 
-    def step(self, visible: Tensor | None = None, every_row: frozenset[str] = frozenset()) -> None:
+    def step(self, visible: Tensor | None = None, out_of_view: frozenset[str] = frozenset()) -> None:
         for opt in self.optimizers.values():
             opt.step()
 

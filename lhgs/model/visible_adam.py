@@ -97,7 +97,6 @@ class VisibleAdam(torch.optim.Optimizer):
     def __init__(self, params: list[dict], eps: float, betas: tuple[float, float] = (0.9, 0.999)):
         super().__init__(params, {"lr": 1e-3, "betas": betas, "eps": eps})
 
-    @torch.no_grad()
     def step(self, rows: RowRuns | None = None) -> None:  # type: ignore[override]
         step_visible([self], [rows])
 

@@ -122,9 +122,10 @@ def test_long_runs_are_cut_for_the_threads():
     assert (runs.ends - runs.starts).tolist() == [_PIECE_ROWS] * 3 + [1]
 
 
-def _visible_model() -> GaussianModel:
+def _visible_model(terms: bool = False) -> GaussianModel:
     model = model_after_one_step()
-    return GaussianModel(model.params, OptimConfig(visible_adam=True), scene_scale=1.0, sh_degree=model.sh_degree)
+    return GaussianModel(model.params, OptimConfig(visible_adam=True, visible_adam_terms=terms), scene_scale=1.0,
+                         sh_degree=model.sh_degree)
 
 
 def test_the_model_steps_only_the_gaussians_in_view_and_surgery_keeps_their_moments():
@@ -151,9 +152,7 @@ def test_the_model_steps_only_the_gaussians_in_view_and_surgery_keeps_their_mome
 def test_with_terms_the_parameters_a_term_reaches_advance_on_every_row():
     """visible_adam_terms: a parameter some term gives a gradient out of view (flatness: scales)
     moves on every row; the others stay on the rows in view."""
-    model = model_after_one_step()
-    model = GaussianModel(model.params, OptimConfig(visible_adam=True, visible_adam_terms=True), scene_scale=1.0,
-                          sh_degree=model.sh_degree)
+    model = _visible_model(terms=True)
     before = {k: p.detach().clone() for k, p in model.params.items()}
     for p in model.params.values():
         p.grad = torch.ones_like(p)

@@ -24,9 +24,9 @@ def test_the_loop_passes_each_steps_visibility_and_the_run_repeats(capture, monk
     seen: list[torch.Tensor] = []
     step = GaussianModel.step
 
-    def recording(self, visible=None, every_row=frozenset()):
+    def recording(self, visible=None, out_of_view=frozenset()):
         seen.append(visible.clone())
-        step(self, visible, every_row)
+        step(self, visible, out_of_view)
 
     monkeypatch.setattr(GaussianModel, "step", recording)
     cfg = load_train_config("3dgs", "smoke", BASE + ["optim.visible_adam=true"])
@@ -45,9 +45,9 @@ def test_the_loop_names_the_parameters_its_terms_reach_out_of_view(capture, monk
     every: list[frozenset] = []
     step = GaussianModel.step
 
-    def recording(self, visible=None, every_row=frozenset()):
-        every.append(every_row)
-        step(self, visible, every_row)
+    def recording(self, visible=None, out_of_view=frozenset()):
+        every.append(out_of_view)
+        step(self, visible, out_of_view)
 
     monkeypatch.setattr(GaussianModel, "step", recording)
     train(capture, load_train_config("lighthousegs", "smoke", BASE[:2] + ["steps=2", "optim.visible_adam=true",
