@@ -35,6 +35,9 @@ class Row:
     numerics: str | None = None  # the shown run's numerics mode (None: a run from before modes were recorded)
     prior_sources: dict[str, str] = field(default_factory=dict)  # what made the capture's priors (`lhgs priors`)
     axes: dict[str, str] = field(default_factory=dict)  # the row's grid values (empty in an index without them)
+    # How many runs shared the machine with the shown run, itself included (its environment.json;
+    # None: not recorded). Its seconds grow with it.
+    concurrent_runs: int | None = None
 
 
 def collect(root: str | Path) -> list[Row]:
@@ -47,7 +50,7 @@ def collect(root: str | Path) -> list[Row]:
     if not index.is_file():
         return [Row("runs", i, r["ids"]["method"], r["ids"]["scene"], r["ids"].get("seed", 0), rid, "done", rid,
                     _metrics(r), folder / "curve.csv", folder=folder, numerics=r["ids"].get("numerics"),
-                    prior_sources=r.get("prior_sources") or {})
+                    prior_sources=r.get("prior_sources") or {}, concurrent_runs=_concurrent_runs(folder))
                 for i, (rid, (r, folder)) in enumerate(sorted(runs.items()))]
     rows = []
     folders = {e.get("run_id"): e.get("folder") for e in data.get("rows", []) if isinstance(e, dict)}
@@ -65,6 +68,7 @@ def collect(root: str | Path) -> list[Row]:
             row.metrics, row.curve, row.folder = _metrics(results), folder / "curve.csv", folder
             row.numerics = results["ids"].get("numerics")
             row.prior_sources = results.get("prior_sources") or {}
+            row.concurrent_runs = _concurrent_runs(folder)
         elif (Path(folders.get(source) or entry.get("folder", "")) / "FAILED.json").is_file():
             row.status = "failed"
         rows.append(row)
@@ -94,6 +98,16 @@ def _finished_runs(root: Path) -> dict[str, tuple[dict, Path]]:
         except (KeyError, TypeError):
             raise ConfigError(str(path), "ids.run_id", "missing: not a results file of this harness") from None
     return out
+
+
+def _concurrent_runs(folder: Path) -> int | None:
+    """The run's recorded sharing of the machine; None where its environment does not say (an
+    environment only qualifies the seconds, so an unreadable one is not an error)."""
+    try:
+        value = json.loads((folder / "environment.json").read_text()).get("concurrent_runs")
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, AttributeError):
+        return None
+    return value if isinstance(value, int) else None
 
 
 def _metrics(results: dict) -> dict[str, Any]:

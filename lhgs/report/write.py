@@ -74,7 +74,7 @@ def write_report(rows: list[Row], out: str | Path, study: str, paper: str | None
         write_text_atomic(out / "time_to_psnr.csv", reach.to_csv())
         write_text_atomic(out / "time_to_psnr.md", reach_text)
     lines += [*(line for m in HEADLINE for line in (f"## {TITLES[m]} (dB)", "", texts[m])),
-              "## Training seconds", "", texts["train_s"],
+              "## Training seconds", "", texts["train_s"], *_sharing_lines(rows),
               "## Which leads are real", "", *findings(sorted(set(frame["seed"])), tables, ranks)]
     effect_lines = _effect_lines(rows, tables, out)
     lines += effect_lines + _prior_lines(rows)
@@ -113,6 +113,19 @@ def _effect_lines(rows: list[Row], tables: dict[str, Table], out: Path) -> list[
         spec = METRICS[metric]
         lines += [f"### {TITLES[metric]}", "", *effects_markdown(effects[metric], spec.unit, spec.digits)]
     return lines
+
+
+def _sharing_lines(rows: list[Row]) -> list[str]:
+    """A line where some runs shared the machine with others of their sweep (``--jobs``): their
+    seconds are longer than alone, so only seconds of the same sharing compare."""
+    shown = [r for r in rows if r.status in ("done", "reused")]
+    shared = [r for r in shown if (r.concurrent_runs or 1) > 1]
+    if not shared:
+        return []
+    most = max(r.concurrent_runs for r in shared)
+    return [f"{len(shared)} of {len(shown)} runs shared the machine with other runs of their sweep (up to {most} at "
+            "once, `--jobs`): their seconds are longer than alone, so compare seconds only between runs that shared "
+            "it alike (`environment.json`'s concurrent_runs).", ""]
 
 
 def _prior_lines(rows: list[Row]) -> list[str]:

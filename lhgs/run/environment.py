@@ -22,6 +22,8 @@ from lhgs import numerics
 # Distribution names whose versions change numbers in results. gsplat is looked up by its
 # metadata only: importing it would load its CUDA extension machinery.
 _PACKAGES = ("torch", "numpy", "kornia", "gsplat")
+# Set for a sweep's local workers (lhgs.sweep.executor): how many runs share the machine.
+CONCURRENT_RUNS = "LHGS_CONCURRENT_RUNS"
 
 
 def environment(device: str | torch.device | None = None) -> dict[str, Any]:
@@ -41,10 +43,20 @@ def environment(device: str | torch.device | None = None) -> dict[str, Any]:
         "cpu_count": os.cpu_count(),
         "cpu_usable": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count(),
         "torch_threads": torch.get_num_threads(),
+        "concurrent_runs": concurrent_runs(),
         "numerics": numerics.describe(),
         "device": device_name(device),
         "cuda_version": torch.version.cuda,
     }
+
+
+def concurrent_runs() -> int | None:
+    """How many runs share the machine with this one, itself included, as a sweep's local workers
+    are told (1 for a run alone; None where unknown, as on Ray). Its seconds grow with it."""
+    value = os.environ.get(CONCURRENT_RUNS)
+    if value is None:
+        return 1
+    return int(value) if value.isdigit() and int(value) > 0 else None
 
 
 def package_version(name: str) -> str | None:

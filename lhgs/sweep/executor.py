@@ -49,6 +49,7 @@ def run_local(tasks: list[Task], jobs: int = 1, mode: str | None = None) -> Iter
     """One task after another in this process (``jobs`` = 1), or ``jobs`` worker processes.
     Tasks of another numerics ``mode`` than this process's run in workers started in that mode."""
     from lhgs import numerics
+    from lhgs.run.environment import CONCURRENT_RUNS
 
     mode = mode or numerics.active()
     if jobs <= 1 and mode == numerics.active():
@@ -59,30 +60,44 @@ def run_local(tasks: list[Task], jobs: int = 1, mode: str | None = None) -> Iter
     import sys
 
     cores = numerics.usable_cores()
-    warning = oversubscription(jobs, cores, mode)
+    warning = oversubscription(jobs, cores)
     if warning:
         print(f"warning: {warning}", file=sys.stderr)
     with numerics.for_children(mode):
-        # Each worker's compiled kernels get their share of the cores (their results do not
-        # depend on it); a user's own LHGS_THREADS stands.
-        os.environ.setdefault(numerics.ENV_THREADS, str(max(1, cores // jobs)))
+        env = worker_env(max(1, cores // jobs), jobs, mode)
+        os.environ[CONCURRENT_RUNS] = env.pop(CONCURRENT_RUNS)
+        for name, value in env.items():
+            os.environ.setdefault(name, value)  # a user's own setting stands
         with ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
             for future in as_completed([pool.submit(execute, t) for t in tasks]):
                 yield future.result()
 
 
-def oversubscription(jobs: int, cores: int, mode: str) -> str | None:
-    """What to tell a user whose ``jobs`` workers need more threads than ``cores``: in the
-    reproducible mode each run holds torch's fixed threads (numerics.TORCH_THREADS), and threads
-    that outnumber the cores wait on each other in every parallel region (measured on two cores:
-    a cpu run at 1 step/s with --jobs 2, 10 steps/s with --jobs 1)."""
+def worker_env(cores_per_run: int, concurrent_runs: int | None, mode: str) -> dict[str, str]:
+    """The variables of a worker given ``cores_per_run`` cores beside ``concurrent_runs`` - 1 others
+    (None: unknown, as on Ray). Its compiled kernels take its share of the cores (their results do
+    not depend on it). In the reproducible mode torch holds its fixed threads
+    (numerics.TORCH_THREADS) on any share; OpenMP's threads spin while they wait by default, and
+    a spinning thread holds the core another run's thread needs (two such workers on two cores
+    ran at a tenth of the speed of one), so they wait asleep instead: the bits are the same, since
+    the thread count, not the wait, splits torch's reductions."""
     from lhgs import numerics
+    from lhgs.run.environment import CONCURRENT_RUNS
 
-    needed = jobs * (numerics.TORCH_THREADS if mode == "reproducible" else 1)
-    if needed <= cores:
+    env = {numerics.ENV_THREADS: str(cores_per_run)}
+    if concurrent_runs is not None:
+        env[CONCURRENT_RUNS] = str(concurrent_runs)
+    if mode == "reproducible" and numerics.TORCH_THREADS > cores_per_run:
+        env["OMP_WAIT_POLICY"] = "PASSIVE"
+    return env
+
+
+def oversubscription(jobs: int, cores: int) -> str | None:
+    """What to tell a user who starts more workers than ``cores``: each run then waits for a core
+    as often as it computes, so the sweep ends no sooner and every run's seconds grow."""
+    if jobs <= cores:
         return None
-    return (f"--jobs {jobs} runs {needed} torch threads on {cores} cores; they will wait on each other "
-            f"(about ten times slower): use --jobs {max(1, cores // numerics.TORCH_THREADS)} here")
+    return f"--jobs {jobs} starts more workers than the {cores} cores: no sooner than --jobs {cores}, each run slower"
 
 
 def run_ray(tasks: list[Task], address: str | None = None, cpus_per_run: int = 1, max_retries: int = 2,
@@ -101,8 +116,9 @@ def run_ray(tasks: list[Task], address: str | None = None, cpus_per_run: int = 1
     started = not ray.is_initialized()
     if started:
         ray.init(address=address, include_dashboard=False, log_to_driver=False)
-    env = {numerics.ENV_MODE: mode or numerics.active()}
-    if numerics_mkl.applies(env[numerics.ENV_MODE]):
+    mode = mode or numerics.active()
+    env = {numerics.ENV_MODE: mode, **worker_env(cpus_per_run, None, mode)}
+    if numerics_mkl.applies(mode):
         # MKL's one code path (lhgs.numerics_mkl), at this host's path of the library: a node
         # without it there is refused the mode by the run's check, which names the fix.
         env["LD_PRELOAD"] = str(numerics_mkl.library())

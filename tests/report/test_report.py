@@ -5,6 +5,7 @@ against time, and metric regression passing and failing."""
 
 from __future__ import annotations
 
+import json
 import re
 import shutil
 import subprocess
@@ -148,3 +149,16 @@ def test_the_priors_sources_reach_the_summary(tmp_path):
     assert "## Priors\n\n- bedroom: depth from lidar (sensor depth); normal from from_depth (plane fits)\n" in summary
     # Runs that recorded none (the built-in generator's captures) add no section.
     assert "## Priors" not in write_report(collect(make_sweep(tmp_path / "plain")), tmp_path / "r2", "demo").read_text()
+
+
+def test_seconds_of_runs_that_shared_the_machine_are_qualified(tmp_path):
+    root = make_sweep(tmp_path / "sweep")
+    alone = write_report(collect(root), tmp_path / "alone", "demo").read_text()
+    assert "shared the machine" not in alone  # no environment.json: nothing is claimed
+    for rid, runs in (("r1", 2), ("r3", 2), ("r4", 1)):
+        scene = "bedroom" if rid in ("r1", "r3") else "studio"
+        (root / "runs" / scene / rid / "environment.json").write_text(json.dumps({"concurrent_runs": runs}))
+    rows = collect(root)
+    assert {r.run_id: r.concurrent_runs for r in rows if r.status == "done"} == {"r1": 2, "r2": None, "r3": 2, "r4": 1}
+    summary = write_report(rows, tmp_path / "shared", "demo").read_text()
+    assert "2 of 5 runs shared the machine with other runs of their sweep (up to 2 at once" in summary

@@ -136,11 +136,24 @@ def test_the_torch_backend_agrees_with_cpu_within_the_documented_tolerance(tmp_p
 def test_workers_that_outnumber_the_cores_are_named():
     from lhgs.sweep.executor import oversubscription
 
-    # reproducible: two torch threads a run
-    assert oversubscription(1, 2, "reproducible") is None and oversubscription(4, 8, "reproducible") is None
-    warning = oversubscription(2, 2, "reproducible")
-    assert "--jobs 2 runs 4 torch threads on 2 cores" in warning and "use --jobs 1 here" in warning
-    assert oversubscription(2, 2, "native") is None  # native runs take the kernels' share
+    assert oversubscription(1, 2) is None and oversubscription(2, 2) is None and oversubscription(8, 8) is None
+    assert oversubscription(3, 2) == ("--jobs 3 starts more workers than the 2 cores: no sooner than --jobs 2, "
+                                      "each run slower")
+
+
+def test_workers_below_torchs_threads_wait_asleep():
+    from lhgs import numerics
+    from lhgs.run.environment import CONCURRENT_RUNS
+    from lhgs.sweep.executor import worker_env
+
+    assert numerics.TORCH_THREADS == 2  # the cases below are read against two torch threads a run
+    # Two reproducible runs on two cores: one core each, under torch's two threads.
+    assert worker_env(1, 2, "reproducible") == {numerics.ENV_THREADS: "1", CONCURRENT_RUNS: "2",
+                                                "OMP_WAIT_POLICY": "PASSIVE"}
+    # A run with its two cores, or a native run (torch takes the kernels' share): spinning is faster.
+    assert worker_env(2, 1, "reproducible") == {numerics.ENV_THREADS: "2", CONCURRENT_RUNS: "1"}
+    assert worker_env(1, 2, "native") == {numerics.ENV_THREADS: "1", CONCURRENT_RUNS: "2"}
+    assert worker_env(1, None, "reproducible") == {numerics.ENV_THREADS: "1", "OMP_WAIT_POLICY": "PASSIVE"}  # Ray
 
 
 def test_local_workers_get_their_share_of_the_kernel_threads(monkeypatch, tmp_path):
@@ -148,13 +161,15 @@ def test_local_workers_get_their_share_of_the_kernel_threads(monkeypatch, tmp_pa
     import os
 
     from lhgs import numerics
+    from lhgs.run.environment import CONCURRENT_RUNS
     from lhgs.sweep import executor
 
     seen = []
 
     class InProcess:  # the pool's interface, run here, recording what a spawned worker would inherit
         def __init__(self, max_workers, mp_context):
-            seen.append((max_workers, os.environ.get(numerics.ENV_THREADS), os.environ.get(numerics.ENV_MODE)))
+            seen.append((max_workers, os.environ.get(numerics.ENV_THREADS), os.environ.get(numerics.ENV_MODE),
+                         os.environ.get(CONCURRENT_RUNS), os.environ.get("OMP_WAIT_POLICY")))
 
         def __enter__(self):
             return self
@@ -168,13 +183,21 @@ def test_local_workers_get_their_share_of_the_kernel_threads(monkeypatch, tmp_pa
             return future
 
     monkeypatch.setattr(executor, "ProcessPoolExecutor", InProcess)
-    monkeypatch.delenv(numerics.ENV_THREADS, raising=False)
+    for name in (numerics.ENV_THREADS, CONCURRENT_RUNS, "OMP_WAIT_POLICY"):
+        monkeypatch.delenv(name, raising=False)
     monkeypatch.setattr(numerics, "usable_cores", lambda: 8)
     task = executor.Task("r0", str(tmp_path / "no_capture"), "3dgs", "smoke", (), str(tmp_path / "run"))
     outcomes = list(executor.run_local([task], jobs=2, mode=numerics.active()))
     assert not outcomes[0].ok and "transforms.json" in outcomes[0].error  # the task ran, and failed cleanly
-    assert seen == [(2, "4", numerics.active())]
-    assert numerics.ENV_THREADS not in os.environ  # this process's settings are restored
+    assert seen == [(2, "4", numerics.active(), "2", None)]  # four cores a run: torch's two threads spin
+    assert numerics.ENV_THREADS not in os.environ and CONCURRENT_RUNS not in os.environ  # restored here
     monkeypatch.setenv(numerics.ENV_THREADS, "3")  # a user's own setting stands
     list(executor.run_local([task], jobs=2, mode=numerics.active()))
     assert seen[-1][1] == "3"
+    monkeypatch.setattr(numerics, "usable_cores", lambda: 2)  # two runs on two cores
+    monkeypatch.delenv(numerics.ENV_THREADS)
+    list(executor.run_local([task], jobs=2, mode="reproducible"))
+    assert seen[-1][1:] == ("1", "reproducible", "2", "PASSIVE")
+    monkeypatch.setenv("OMP_WAIT_POLICY", "ACTIVE")
+    list(executor.run_local([task], jobs=2, mode="reproducible"))
+    assert seen[-1][4] == "ACTIVE"

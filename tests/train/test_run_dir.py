@@ -67,6 +67,18 @@ def test_environment_is_json_and_names_versions():
     assert env["git_sha"] is None or len(env["git_sha"]) == 40
 
 
+def test_environment_records_how_many_runs_share_the_machine(monkeypatch):
+    from lhgs.run.environment import CONCURRENT_RUNS
+
+    monkeypatch.delenv(CONCURRENT_RUNS, raising=False)
+    assert environment()["concurrent_runs"] == 1  # a run alone
+    monkeypatch.setenv(CONCURRENT_RUNS, "2")  # what a sweep's two local workers are told
+    assert environment()["concurrent_runs"] == 2
+    for bad in ("0", "two", ""):
+        monkeypatch.setenv(CONCURRENT_RUNS, bad)
+        assert environment()["concurrent_runs"] is None  # unknown, never a guess
+
+
 def test_git_state_outside_a_checkout_is_none(tmp_path):
     assert git_state(tmp_path) == (None, None)
 
