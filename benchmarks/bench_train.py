@@ -33,6 +33,9 @@ from lhgs.train.config import build_modules, load_train_config
 from lhgs.train.loop import needs_of, train
 
 N_GAUSSIANS = 50_000
+# The cpu profile's growth cap, where a cpu run spends most of its steps: the renderer there is
+# the floor of a run's time (2000 steps and test-time refinement's 600 renders).
+CPU_CAP = 75_000
 STEPS = 40
 # Paper-clock milestones set to the end of the run: statistics every step, no refine, no reset.
 NO_REFINE = ("refine_start", "refine_stop", "reset_every")
@@ -48,10 +51,10 @@ def capture(tmp_path_factory):
     return bench_capture(tmp_path_factory.mktemp("bench_train"))
 
 
-def step_config(method: str, backend: str, steps: int, extra: tuple[str, ...] = ()):
-    """``method``'s ``cpu`` profile on ``N_GAUSSIANS`` Gaussians for ``steps`` steps, no refine events."""
+def step_config(method: str, backend: str, steps: int, extra: tuple[str, ...] = (), n: int = N_GAUSSIANS):
+    """``method``'s ``cpu`` profile on ``n`` Gaussians for ``steps`` steps, no refine events."""
     return load_train_config(method, "cpu", [
-        f"steps={steps}", f"init.target_points={N_GAUSSIANS}", f"strategy.max_gaussians={N_GAUSSIANS}",
+        f"steps={steps}", f"init.target_points={n}", f"strategy.max_gaussians={n}",
         f"backend.name=\"{backend}\"", "log_every=1000000", *(f"strategy.{k}=30000" for k in NO_REFINE), *extra,
     ])
 
@@ -83,11 +86,13 @@ def test_full_step_torch(benchmark, capture):
     benchmark.extra_info["n_gaussians"] = len(trained.model)
 
 
+@pytest.mark.parametrize("n", [N_GAUSSIANS, CPU_CAP])
 @pytest.mark.parametrize("channels", ["rgb", "lighthousegs"])
-def test_renderer_fwd_bwd(benchmark, capture, channels):
+def test_renderer_fwd_bwd(benchmark, capture, channels, n):
     """The renderer alone on the same Gaussians (fused SH, raster, backward of a sum): colour only,
-    or with the expected depth and camera normals that LighthouseGS's terms read."""
-    cfg = step_config("3dgs" if channels == "rgb" else "lighthousegs", "cpu", 1)
+    or with the expected depth and camera normals that LighthouseGS's terms read; at the step
+    benchmark's count and at the cpu profile's cap."""
+    cfg = step_config("3dgs" if channels == "rgb" else "lighthousegs", "cpu", 1, n=n)
     modules = build_modules(cfg)
     needs = needs_of(modules)
     scene = load_scene(capture, 160, needs)
