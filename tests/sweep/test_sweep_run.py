@@ -54,6 +54,20 @@ def test_a_failed_run_is_recorded_and_the_sweep_goes_on(tmp_path):
     assert again.counts()["launched"] == 2 and again.counts()["skipped_done"] == 2  # only the failed rows rerun
 
 
+def test_two_workers_give_the_runs_of_one_process_bit_for_bit(tmp_path):
+    """Spawned workers (sharing the cores, waiting asleep under torch's threads) write the same
+    Gaussians as the sweep's own process, and record that they shared the machine."""
+    grid = tiny_grid(tmp_path)
+    run_sweep(grid, tmp_path / "alone", progress=False)
+    assert run_sweep(grid, tmp_path / "shared", jobs=2, progress=False).counts()["failed"] == 0
+    alone, shared = run_folders(tmp_path / "alone"), run_folders(tmp_path / "shared")
+    for method, folder in alone.items():
+        assert digest(shared[method] / "gaussians.ply") == digest(folder / "gaussians.ply"), method
+        concurrency = [json.loads((f / "environment.json").read_text())["concurrent_runs"]
+                       for f in (folder, shared[method])]
+        assert concurrency == [1, 2], method
+
+
 def test_dry_run_plans_without_computing(tmp_path, capsys):
     grid = tiny_grid(tmp_path)
     out = tmp_path / "sweep"
