@@ -12,7 +12,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", required=True, metavar="DIR", help="sweep folder (runs, scenes, sweep.json)")
     parser.add_argument("--executor", choices=("local", "ray"), default="local",
                         help="where runs execute (default local)")
-    parser.add_argument("--jobs", type=int, default=1, help="local worker processes (default 1: in this process)")
+    parser.add_argument("--jobs", type=int, default=1,
+                        help="local worker processes (default 1: in this process); their runs give the same bits, "
+                             "and each records how many shared the machine beside its seconds")
     parser.add_argument("--address", default=None, help="Ray cluster address (default: start a local Ray)")
     parser.add_argument("--store", default=None, metavar="DIR",
                         help="runs and scenes shared with other sweeps (default: OUT); "
