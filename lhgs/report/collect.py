@@ -101,13 +101,19 @@ def _finished_runs(root: Path) -> dict[str, tuple[dict, Path]]:
 
 
 def _concurrent_runs(folder: Path) -> int | None:
-    """The run's recorded sharing of the machine; None where its environment does not say (an
-    environment only qualifies the seconds, so an unreadable one is not an error)."""
-    try:
-        value = json.loads((folder / "environment.json").read_text()).get("concurrent_runs")
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError, AttributeError):
-        return None
+    """The run's recorded sharing of the machine; None where its environment does not say."""
+    value = (read_json_or_none(folder / "environment.json") or {}).get("concurrent_runs")
     return value if isinstance(value, int) else None
+
+
+def read_json_or_none(path: Path) -> dict | None:
+    """The object in ``path``, or None: an environment only qualifies numbers (their seconds, a
+    regression's failure), so an unreadable one must not stand in the way of reporting them."""
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        return None
+    return data if isinstance(data, dict) else None
 
 
 def _metrics(results: dict) -> dict[str, Any]:

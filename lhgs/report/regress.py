@@ -13,7 +13,6 @@ names both environments: another CPU or numerics mode moves numbers as surely as
 from __future__ import annotations
 
 import io
-import json
 import math
 from pathlib import Path
 from typing import Any
@@ -22,7 +21,7 @@ import numpy as np
 import pandas as pd
 
 from lhgs.errors import ConfigError
-from lhgs.report.collect import Row
+from lhgs.report.collect import Row, read_json_or_none
 from lhgs.report.tables import tidy
 from lhgs.run.atomic import write_json_atomic, write_text_atomic
 
@@ -157,7 +156,7 @@ def run_environments(rows: list[Row]) -> list[dict[str, Any]]:
     """The distinct numerics environments of the rows' runs (usually one)."""
     found: list[dict[str, Any]] = []
     for r in rows:
-        env = _read_json(r.folder / "environment.json") if r.folder else None
+        env = read_json_or_none(r.folder / "environment.json") if r.folder else None
         if env is not None:
             numerics = env.get("numerics")
             entry = numerics if isinstance(numerics, dict) else {k: env[k] for k in LEGACY_NUMERICS if k in env}
@@ -168,7 +167,7 @@ def run_environments(rows: list[Row]) -> list[dict[str, Any]]:
 
 def environment_lines(reference: str | Path, rows: list[Row]) -> list[str]:
     """Where the reference and these runs were made, and which fields differ (for a failure)."""
-    ref = (_read_json(sidecar_path(reference)) or {}).get("environments") or []
+    ref = (read_json_or_none(sidecar_path(reference)) or {}).get("environments") or []
     now = run_environments(rows)
     lines = [f"reference made under: {_describe(ref)}" if ref else "reference environment not recorded",
              f"these runs made under: {_describe(now)}" if now else "these runs' environment not recorded"]
@@ -201,13 +200,3 @@ def _number(value: Any) -> float:
 
 def _describe(envs: list[dict[str, Any]]) -> str:
     return "; ".join(", ".join(f"{k}={v}" for k, v in e.items() if k in SHOWN) for e in envs)
-
-
-def _read_json(path: Path) -> dict | None:
-    """The object in ``path``, or None: an environment only explains a failure, so an unreadable
-    one must not stand in the way of reporting it."""
-    try:
-        data = json.loads(path.read_text())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
-        return None
-    return data if isinstance(data, dict) else None

@@ -51,8 +51,9 @@ def environment(device: str | torch.device | None = None) -> dict[str, Any]:
 
 
 def concurrent_runs() -> int | None:
-    """How many runs share the machine with this one, itself included, as a sweep's local workers
-    are told (1 for a run alone; None where unknown, as on Ray). Its seconds grow with it."""
+    """How many runs share the machine with this one, itself included, as a sweep's executor tells
+    its workers (1 for a run alone; None where it is unknown, as on Ray, which says "unknown").
+    Its seconds grow with it."""
     value = os.environ.get(CONCURRENT_RUNS)
     if value is None:
         return 1

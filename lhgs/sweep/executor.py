@@ -64,29 +64,25 @@ def run_local(tasks: list[Task], jobs: int = 1, mode: str | None = None) -> Iter
     if warning:
         print(f"warning: {warning}", file=sys.stderr)
     with numerics.for_children(mode):
-        env = worker_env(max(1, cores // jobs), jobs, mode)
-        os.environ[CONCURRENT_RUNS] = env.pop(CONCURRENT_RUNS)
-        for name, value in env.items():
+        os.environ[CONCURRENT_RUNS] = str(jobs)  # recorded beside each run's seconds
+        for name, value in worker_env(max(1, cores // jobs), mode).items():
             os.environ.setdefault(name, value)  # a user's own setting stands
         with ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
             for future in as_completed([pool.submit(execute, t) for t in tasks]):
                 yield future.result()
 
 
-def worker_env(cores_per_run: int, concurrent_runs: int | None, mode: str) -> dict[str, str]:
-    """The variables of a worker given ``cores_per_run`` cores beside ``concurrent_runs`` - 1 others
-    (None: unknown, as on Ray). Its compiled kernels take its share of the cores (their results do
-    not depend on it). In the reproducible mode torch holds its fixed threads
-    (numerics.TORCH_THREADS) on any share; OpenMP's threads spin while they wait by default, and
-    a spinning thread holds the core another run's thread needs (two such workers on two cores
-    ran at a tenth of the speed of one), so they wait asleep instead: the bits are the same, since
-    the thread count, not the wait, splits torch's reductions."""
+def worker_env(cores_per_run: int, mode: str) -> dict[str, str]:
+    """The thread settings of a worker given ``cores_per_run`` cores, locally or on Ray. Its
+    compiled kernels take its share of the cores (their results do not depend on it). In the
+    reproducible mode torch holds its fixed threads (numerics.TORCH_THREADS) on any share.
+    OpenMP's threads spin while they wait by default, and a spinning thread holds the core another
+    run's thread needs (two such workers on two cores ran at a tenth of the speed of one), so they
+    wait asleep instead: the bits are the same, since the thread count, not the wait, splits
+    torch's reductions."""
     from lhgs import numerics
-    from lhgs.run.environment import CONCURRENT_RUNS
 
     env = {numerics.ENV_THREADS: str(cores_per_run)}
-    if concurrent_runs is not None:
-        env[CONCURRENT_RUNS] = str(concurrent_runs)
     if mode == "reproducible" and numerics.TORCH_THREADS > cores_per_run:
         env["OMP_WAIT_POLICY"] = "PASSIVE"
     return env
@@ -106,6 +102,7 @@ def run_ray(tasks: list[Task], address: str | None = None, cpus_per_run: int = 1
     A task whose worker dies is retried up to ``max_retries`` times (its folder is redone). Workers
     compute in the numerics ``mode`` (default this process's)."""
     from lhgs import numerics, numerics_mkl
+    from lhgs.run.environment import CONCURRENT_RUNS
 
     try:
         import ray
@@ -117,7 +114,8 @@ def run_ray(tasks: list[Task], address: str | None = None, cpus_per_run: int = 1
     if started:
         ray.init(address=address, include_dashboard=False, log_to_driver=False)
     mode = mode or numerics.active()
-    env = {numerics.ENV_MODE: mode, **worker_env(cpus_per_run, None, mode)}
+    # Ray places tasks on its nodes as it sees fit: how many share a machine is not known here.
+    env = {numerics.ENV_MODE: mode, CONCURRENT_RUNS: "unknown", **worker_env(cpus_per_run, mode)}
     if numerics_mkl.applies(mode):
         # MKL's one code path (lhgs.numerics_mkl), at this host's path of the library: a node
         # without it there is refused the mode by the run's check, which names the fix.

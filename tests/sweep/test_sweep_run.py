@@ -87,6 +87,9 @@ def test_ray_executor_on_a_local_cluster(tmp_path):
         ray.shutdown()
     assert report.counts()["launched"] == 2 and report.counts()["failed"] == 0
     assert all((f / "DONE").is_file() for f in run_folders(out).values())
+    # How many tasks Ray put on one machine is not known: recorded as such, never as alone.
+    assert {json.loads((f / "environment.json").read_text())["concurrent_runs"]
+            for f in run_folders(out).values()} == {None}
 
 
 def test_sweeps_sharing_a_store_share_their_common_runs(tmp_path):
@@ -157,17 +160,15 @@ def test_workers_that_outnumber_the_cores_are_named():
 
 def test_workers_below_torchs_threads_wait_asleep():
     from lhgs import numerics
-    from lhgs.run.environment import CONCURRENT_RUNS
     from lhgs.sweep.executor import worker_env
 
     assert numerics.TORCH_THREADS == 2  # the cases below are read against two torch threads a run
-    # Two reproducible runs on two cores: one core each, under torch's two threads.
-    assert worker_env(1, 2, "reproducible") == {numerics.ENV_THREADS: "1", CONCURRENT_RUNS: "2",
-                                                "OMP_WAIT_POLICY": "PASSIVE"}
+    # A reproducible run on one core (two local workers on two cores, or a one-CPU Ray task),
+    # under torch's two threads.
+    assert worker_env(1, "reproducible") == {numerics.ENV_THREADS: "1", "OMP_WAIT_POLICY": "PASSIVE"}
     # A run with its two cores, or a native run (torch takes the kernels' share): spinning is faster.
-    assert worker_env(2, 1, "reproducible") == {numerics.ENV_THREADS: "2", CONCURRENT_RUNS: "1"}
-    assert worker_env(1, 2, "native") == {numerics.ENV_THREADS: "1", CONCURRENT_RUNS: "2"}
-    assert worker_env(1, None, "reproducible") == {numerics.ENV_THREADS: "1", "OMP_WAIT_POLICY": "PASSIVE"}  # Ray
+    assert worker_env(2, "reproducible") == {numerics.ENV_THREADS: "2"}
+    assert worker_env(1, "native") == {numerics.ENV_THREADS: "1"}
 
 
 def test_local_workers_get_their_share_of_the_kernel_threads(monkeypatch, tmp_path):
